@@ -283,10 +283,16 @@ def test_repr_shows_the_parameters_not_the_derived_model():
 
 def test_a_step_that_would_store_too_many_samples_is_refused_up_front():
     # issue 14: actuator step --duration 1e9 asked for TiBs; 10 s at 1 ms is 10 001 samples.
+    # A fixed record_every whose rows exceed max_samples is refused with the numbers (and the
+    # smallest stride that fits: ceil(10 001 / 10 000) rows → every 2nd); None decimates.
     act = LinearActuator()
-    with pytest.raises(ParameterError, match="10001 samples|1e\\+04 samples"):
-        act.step(voltage=1.0, duration=10.0, dt=1e-3, max_samples=10_000)
+    with pytest.raises(
+        ParameterError, match="10,001 steps.*10,001 samples > max_samples = 10,000.*≥ 2"
+    ):
+        act.step(voltage=1.0, duration=10.0, dt=1e-3, record_every=1, max_samples=10_000)
     assert act.step(voltage=1.0, duration=10.0, dt=1e-3, max_samples=10_001).time.size == 10_001
+    auto = act.step(voltage=1.0, duration=10.0, dt=1e-3, max_samples=10_000)
+    assert auto.record_every == 2 and auto.time.size == (10_001 - 1) // 2 + 1
 
 
 def test_unit_counts_beyond_buildable_need_allow_extreme_and_say_so():

@@ -281,12 +281,13 @@ def test_walker_takes_the_shared_square_wave():
 
 
 def test_actuator_step_refused_up_front():
-    # issue 14: `actuator step --duration 1e9` asked for 1e12 samples; refused with numbers.
+    # issue 14: `actuator step --duration 1e9` asked for 1e12 samples; refused with numbers
+    # (its compute time, max_steps; its storage, max_samples, with a fixed record_every).
     from ipmc.actuator import LinearActuator
 
-    with pytest.raises(ParameterError, match=r"1e\+12 samples.*max_samples = 2000000"):
+    with pytest.raises(ParameterError, match=r"1e\+12 steps.*max_steps = 1,000,000,000"):
         LinearActuator().step(2.5, duration=1e9)
     r = LinearActuator().step(2.5, duration=1.0, dt=0.01, max_samples=101)
     assert r.time.size == 101
     with pytest.raises(ParameterError, match="max_samples = 100"):
-        LinearActuator().step(2.5, duration=1.0, dt=0.01, max_samples=100)
+        LinearActuator().step(2.5, duration=1.0, dt=0.01, record_every=1, max_samples=100)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["dsim", "modal", "powers", "realize", "simulate", "zoh"]
+__all__ = ["DStream", "dsim", "modal", "powers", "realize", "simulate", "zoh"]
 
 COND_MAX = 1e8
 CHUNK = 1 << 15  # samples per block of a simulation
@@ -233,3 +233,106 @@ def simulate(
         x[k + 1] = Ad @ x[k] + Bd @ u[k]
     y = x @ C.T + u @ D.T
     return y, x
+
+
+class DStream:
+    """:func:`dsim` fed block by block: the filter states are carried between the blocks.
+
+    ``DStream(A, B, C, D, x0, n_samples=N)`` then ``y_b = stream(u_b)`` for consecutive
+    input blocks ``u_b`` (N_b, m) gives the outputs (N_b, p) of the same recursion
+    ``x[k+1] = A x[k] + B u[k], y[k] = C x[k] + D u[k]`` as one :func:`dsim` call on the
+    whole input (same modal form, same ``lfilter`` recursions, same decay cut-off; equal to
+    rounding, the complex products being split into real ones), with memory O(block · n)
+    instead of O(N · n): a long simulation can be streamed and decimated. The blocking
+    does not change a bit of the result (the recursions carry their states exactly).
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        Discrete state-space matrices.
+    x0 : ndarray, shape (n,), optional
+        Initial state (zero by default).
+    n_samples : int
+        Total samples that will be fed (sets the decay length of the free response, as in
+        :func:`dsim`).
+    md : tuple, optional
+        :func:`modal` of ``A`` if already computed.
+
+    Examples
+    --------
+    >>> A, B = np.array([[0.5]]), np.array([[1.0]])
+    >>> s = DStream(A, B, np.array([[1.0]]), np.zeros((1, 1)), n_samples=4)
+    >>> np.r_[s(np.ones(2))[:, 0], s(np.ones(2))[:, 0]].tolist()
+    [0.0, 1.0, 1.5, 1.75]
+    """
+
+    def __init__(
+        self,
+        A: np.ndarray,
+        B: np.ndarray,
+        C: np.ndarray,
+        D: np.ndarray,
+        x0: np.ndarray | None = None,
+        *,
+        n_samples: int,
+        md: object = False,
+    ) -> None:
+        self.A = np.asarray(A, float)
+        self.B = np.asarray(B, float)
+        self.C = np.asarray(C, float)
+        self.D = np.asarray(D, float)
+        n = self.A.shape[0]
+        self.k = 0  # samples fed so far
+        self.md = None
+        if n == 0:
+            return
+        if md is False:
+            md = modal(self.A)
+        if md is None:  # ill-conditioned eigenvectors: the plain recursion
+            self.xk = np.zeros(n) if x0 is None else np.asarray(x0, float).copy()
+            return
+        lam, V, Vi, sel, w = md
+        self.md = md
+        self.ls = lam[sel]
+        self.ViB = Vi[sel] @ self.B
+        self.CVw = (self.C @ V[:, sel]) * w[None, :]
+        self.zi = np.zeros((self.ls.size, 1), dtype=complex)
+        self.z0 = Vi[sel] @ np.asarray(x0, float) if x0 is not None else None
+        self.K = decay_length(self.ls, int(n_samples)) if x0 is not None else 0
+        self.pzi = np.zeros((self.ls.size, 1), dtype=complex)  # state of the powers λᵏ
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """Outputs (N_b, p) of the next input block ``u`` (N_b,) or (N_b, m)."""
+        import scipy.signal as sps  # lazily (start-up), as in realize()
+
+        u = np.asarray(u, float).reshape(len(u), -1)
+        a, m = self.k, u.shape[0]
+        self.k += m
+        y = u @ self.D.T
+        if self.A.shape[0] == 0:
+            return y
+        if self.md is None:
+            x = np.zeros((m, self.A.shape[0]))
+            bu = u @ self.B.T
+            AT = self.A.T
+            xk = self.xk
+            for k in range(m):
+                x[k] = xk
+                xk = xk @ AT + bu[k]
+            self.xk = xk
+            return y + x @ self.C.T
+        # complex products split into real ones (complex BLAS is ≈ 10× slower on thin blocks)
+        v = u @ self.ViB.real.T + 1j * (u @ self.ViB.imag.T)
+        z = np.empty((m, self.ls.size), dtype=complex)
+        for r, lr in enumerate(self.ls):
+            z[:, r], self.zi[r] = sps.lfilter([0.0, 1.0], [1.0, -lr], v[:, r], zi=self.zi[r])
+        if self.z0 is not None and a < self.K:
+            kk = min(a + m, self.K) - a
+            imp = np.zeros(kk)
+            if a == 0:
+                imp[0] = 1.0
+            P = np.empty((kk, self.ls.size), dtype=complex)
+            for r, lr in enumerate(self.ls):
+                P[:, r], self.pzi[r] = sps.lfilter([1.0], [1.0, -lr], imp, zi=self.pzi[r])
+            z[:kk] += P * self.z0[None, :]
+        return y + (z.real @ self.CVw.real.T - z.imag @ self.CVw.imag.T)

@@ -8,7 +8,7 @@ the allowed range and the unit, so that bad input never surfaces as a NumPy trac
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -149,3 +149,95 @@ def check_fractions(name: str, fractions: dict[str, float], *, atol: float = 1e-
 def names(items: Sequence[str]) -> str:
     """Format a list of allowed names for an error message."""
     return ", ".join(repr(s) for s in items)
+
+
+def record_stride(
+    n_samples: int,
+    record_every: int | None,
+    max_samples: int,
+    *,
+    what: str,
+    rows: Callable[[int], int] | None = None,
+) -> int:
+    """Stride ``k`` of a recorded series that keeps every ``k``-th of ``n_samples`` samples.
+
+    The vocabulary of :func:`ipmc.walker.simulate_walk`: ``record_every`` None keeps every
+    sample while at most ``max_samples`` rows are stored, else every 2nd, 4th, … (the
+    smallest power of two that fits: uniform decimation over the whole run); a fixed
+    ``record_every`` whose rows would exceed ``max_samples`` is refused up front.
+
+    Parameters
+    ----------
+    n_samples : int
+        Full-rate samples of the run (indices 0 … n − 1).
+    record_every : int or None
+        Requested stride (≥ 1), or None for the automatic one.
+    max_samples : int
+        Largest number of stored rows (≥ 2).
+    what : str
+        The run, for the error message (e.g. ``"duration = 5 s at dt = 0.001 s"``).
+    rows : callable, optional
+        Stored rows at stride ``k``; default ``(n − 1) // k + 1`` (samples 0, k, 2k, …).
+
+    Returns
+    -------
+    int
+        The stride ``k`` ≥ 1.
+
+    Raises
+    ------
+    ParameterError
+        A bad ``record_every``/``max_samples``, or a storage above ``max_samples`` rows
+        (the message names the numbers and the smallest ``record_every`` that fits).
+
+    Examples
+    --------
+    >>> record_stride(10, None, 4, what="a run"), record_stride(10, 3, 4, what="a run")
+    (4, 3)
+    """
+    max_samples = check_int("max_samples", max_samples, 2)
+    n = check_int("n_samples", n_samples, 1)
+    count = rows if rows is not None else (lambda k: (n - 1) // k + 1)
+    if count(max(n, 1)) > max_samples:
+        raise ParameterError(
+            f"{what} stores at least {count(n):,} samples at any record_every (its fixed "
+            f"samples) > max_samples = {max_samples:,}; raise max_samples"
+        )
+    if record_every is not None:
+        k = check_int("record_every", record_every, 1)
+        need = count(k)
+        if need > max_samples:
+            lo, hi = k, max(n, k)  # count is non-increasing in k: bisect the smallest k
+            while lo < hi:
+                mid = (lo + hi) // 2
+                lo, hi = (mid + 1, hi) if count(mid) > max_samples else (lo, mid)
+            raise ParameterError(
+                f"recording every {k} step(s) of {n:,} steps ({what}) needs {need:,} samples "
+                f"> max_samples = {max_samples:,}; use record_every ≥ {lo}, a larger "
+                "max_samples, or record_every=None (automatic decimation)"
+            )
+        return k
+    k = 1
+    while count(k) > max_samples:
+        k *= 2
+    return k
+
+
+def check_steps(n_steps: int, max_steps: int, *, what: str, hint: str) -> int:
+    """Refuse a run of more than ``max_steps`` full-rate steps up front (its compute time).
+
+    Decimation bounds a long run's memory, not its time: ``max_steps`` bounds that. The
+    message names the run (``what``), the steps, the limit and a ``hint``.
+
+    Examples
+    --------
+    >>> check_steps(100, 1000, what="a run", hint="shorten it")
+    1000
+    """
+    max_steps = check_int("max_steps", max_steps, 1)
+    if n_steps > max_steps:
+        raise ParameterError(
+            f"{what} needs {n_steps:.3g} steps; allowed at most max_steps = {max_steps:,} "
+            f"({hint}, or raise max_steps)"
+        )
+    return max_steps

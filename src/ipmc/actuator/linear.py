@@ -29,7 +29,9 @@ from ipmc._validate import (
     check_finite,
     check_int,
     check_positive,
+    check_steps,
     check_voltage,
+    record_stride,
 )
 from ipmc.actuator.ions import FILMS_PER_UNIT, IonModel, get_ion
 from ipmc.actuator.unit import UnitModel
@@ -39,14 +41,27 @@ if TYPE_CHECKING:  # python-control and pandas are imported where used (fast CLI
     import control
     import pandas as pd
 
-__all__ = ["MAX_UNITS", "STEP_MAX_SAMPLES", "ActuatorResponse", "LinearActuator"]
+__all__ = [
+    "MAX_UNITS",
+    "STEP_MAX_SAMPLES",
+    "STEP_MAX_STEPS",
+    "ActuatorResponse",
+    "LinearActuator",
+]
 
 #: Most units in series or in parallel accepted without ``allow_extreme=True``: 10⁴ units of
 #: the chapter's 5.18 mm stroke are a 52 m actuator, far beyond anything buildable.
 MAX_UNITS = 10_000
 
 STEP_MAX_SAMPLES = 2_000_000
-"""Default limit on the samples of :meth:`LinearActuator.step` (≈ 100 MB stored)."""
+"""Default limit on the stored samples of :meth:`LinearActuator.step` (≈ 100 MB)."""
+
+STEP_BLOCK = 8192
+"""Samples per block of a streamed :meth:`LinearActuator.step` (the memory in flight)."""
+
+STEP_MAX_STEPS = 1_000_000_000
+"""Default limit on the full-rate samples of one :meth:`LinearActuator.step` (its compute
+time, ≈ a minute; memory is bounded by ``max_samples`` whatever the length)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -69,6 +84,13 @@ class ActuatorResponse:
         Current drawn [A].
     power : ndarray
         Electrical power ``v·i`` [W].
+    record_every : int
+        Stride of the stored samples: the series holds every ``record_every``-th sample of
+        the simulation (1: every sample).
+    full_rate : dict or None
+        For a decimated run (``record_every`` > 1), the summary figures computed on the
+        full-rate signal while streaming (see :meth:`summary`); None when every sample is
+        stored.
     """
 
     time: np.ndarray
@@ -78,6 +100,8 @@ class ActuatorResponse:
     force: np.ndarray
     current: np.ndarray
     power: np.ndarray
+    record_every: int = 1
+    full_rate: dict[str, float] | None = None
 
     def summary(self) -> dict[str, float]:
         """Scalar figures of the response.
@@ -87,9 +111,24 @@ class ActuatorResponse:
         peak relative to the peak excursion, 0 for a monotonic response), ``rise_time_s``
         (10–90 % of the peak excursion, interpolated), ``peak_current_a`` (largest ``|i|``,
         signed), ``mean_power_w``, ``energy_j``.
+
+        Of a decimated run (``record_every`` > 1) every figure but ``rise_time_s`` is exact:
+        computed on the full-rate signal while streaming (:attr:`full_rate`), not on the
+        stored samples; ``rise_time_s`` is interpolated between the stored samples up to the
+        (exact) peak, so its error is below the stored spacing ``record_every`` × dt.
         """
         t, y = self.time, self.displacement
         dy = y - y[0]
+        if self.full_rate is not None:
+            fr = self.full_rate
+            excursion = fr["peak_displacement_m"] - float(y[0])
+            upto = int(np.searchsorted(t, fr["time_to_peak_s"], side="right"))
+            tt, yy = t[:upto], np.abs(dy[:upto])
+            if tt[-1] < fr["time_to_peak_s"]:  # the peak itself is known exactly: add it
+                tt, yy = np.r_[tt, fr["time_to_peak_s"]], np.r_[yy, abs(excursion)]
+            out = dict(fr)
+            out["rise_time_s"] = _rise_time(tt, yy, abs(excursion))
+            return {key: out[key] for key in _SUMMARY_KEYS}
         k = int(np.argmax(np.abs(dy)))
         excursion, settle = float(dy[k]), float(dy[-1])
         return {
@@ -131,6 +170,57 @@ class ActuatorResponse:
         ax[1].set_ylabel("current [mA]")
         ax[1].set_xlabel("time [s]")
         return ax
+
+
+_SUMMARY_KEYS = (
+    "peak_displacement_m",
+    "time_to_peak_s",
+    "final_displacement_m",
+    "decay_fraction",
+    "rise_time_s",
+    "peak_current_a",
+    "mean_power_w",
+    "energy_j",
+)
+
+
+class _StepFigures:
+    """The exact summary figures of a step response, accumulated block by block."""
+
+    def __init__(self) -> None:
+        self.y0 = self.peak_dy = self.t_peak = self.y_last = 0.0
+        self.i_peak = self.t_last = self.p_last = 0.0
+        self.energy = 0.0
+        self.t0: float | None = None
+
+    def add(self, t: np.ndarray, y: np.ndarray, i: np.ndarray, p: np.ndarray) -> None:
+        if self.t0 is None:
+            self.t0, self.y0 = float(t[0]), float(y[0])
+            self.i_peak = float(i[0])
+        else:  # the trapezoid between the previous block's last sample and this block's first
+            self.energy += 0.5 * (self.p_last + float(p[0])) * (float(t[0]) - self.t_last)
+        dy = np.abs(y - self.y0)
+        k = int(np.argmax(dy))
+        if dy[k] > abs(self.peak_dy):  # strictly: the first peak is kept, as np.argmax does
+            self.peak_dy, self.t_peak = float(y[k]) - self.y0, float(t[k])
+        k = int(np.argmax(np.abs(i)))
+        if abs(i[k]) > abs(self.i_peak):
+            self.i_peak = float(i[k])
+        self.energy += float(np.trapezoid(p, t))
+        self.t_last, self.p_last, self.y_last = float(t[-1]), float(p[-1]), float(y[-1])
+
+    def figures(self) -> dict[str, float]:
+        excursion, settle = self.peak_dy, self.y_last - self.y0
+        span = self.t_last - float(self.t0)
+        return {
+            "peak_displacement_m": self.y0 + self.peak_dy,
+            "time_to_peak_s": self.t_peak,
+            "final_displacement_m": self.y_last,
+            "decay_fraction": (excursion - settle) / excursion if excursion != 0 else 0.0,
+            "peak_current_a": self.i_peak,
+            "mean_power_w": self.energy / span if span > 0 else self.p_last,
+            "energy_j": self.energy,
+        }
 
 
 def _mean(t: np.ndarray, x: np.ndarray) -> float:
@@ -347,32 +437,110 @@ class LinearActuator:
         *,
         preloaded: bool = False,
         clip: bool = False,
+        record_every: int | None = None,
         max_samples: int = STEP_MAX_SAMPLES,
+        max_steps: int = STEP_MAX_STEPS,
     ) -> ActuatorResponse:
         """Step response: ``voltage`` [V] applied at t = 0 for ``duration`` [s].
 
-        The ``load`` [N] is applied at t = 0 too, or, with ``preloaded``, hangs on the
-        actuator from before t = 0 (it starts at rest under the load, as in Fig. 8.5).
-        ``max_samples`` bounds the stored samples (``duration / dt + 1``): a longer request
-        is refused before any work (raise ``dt``, or this limit).
+        The exact zero-order-hold solution at the samples ``k·dt`` (:mod:`ipmc._lti`),
+        streamed in blocks of :data:`STEP_BLOCK` samples with the state carried over,
+        so memory grows with the stored samples only, not with ``duration / dt``.
+
+        Parameters
+        ----------
+        voltage : float
+            Step voltage [V], ``|v|`` ≤ ``voltage_limit`` unless ``clip``.
+        load : float
+            Load [N], positive resisting contraction, applied at t = 0 too — or, with
+            ``preloaded``, hanging on the actuator from before t = 0 (it starts at rest
+            under the load, as in Fig. 8.5).
+        duration : float
+            Simulated time [s], > 0.
+        dt : float
+            Sample time [s], 0 < dt ≤ ``duration``.
+        preloaded : bool
+            Start in equilibrium under ``load``.
+        clip : bool
+            Clip the voltage to ±``voltage_limit`` instead of refusing it.
+        record_every : int, optional
+            Keep the time series at every ``record_every``-th sample (``k·dt``,
+            k = 0, r, 2r, …). Default None: every sample while at most ``max_samples``
+            rows are stored, then every 2nd, 4th, … (uniform decimation, so the series
+            spans the whole run). The summary is computed on the full-rate signal while
+            streaming, never on the decimated one (see :meth:`ActuatorResponse.summary`).
+            A fixed ``record_every`` whose series would exceed ``max_samples`` rows is
+            refused up front (ParameterError with the numbers).
+        max_samples : int
+            Largest number of time-series rows kept (default 2·10⁶: ≈ 110 MB).
+        max_steps : int
+            Largest number of full-rate samples (``duration / dt + 1``, default 10⁹); a
+            longer run is refused before any work (raise ``dt``, or this limit).
+
+        Returns
+        -------
+        ActuatorResponse
 
         Examples
         --------
         >>> s = LinearActuator().step(2.5).summary()
         >>> round(s["peak_displacement_m"] * 1e3, 2), round(s["time_to_peak_s"], 2)
         (5.18, 0.74)
+        >>> long = LinearActuator().step(2.5, duration=60.0, record_every=100)
+        >>> long.time.size, float(long.time[1])  # 60 001 samples simulated, 601 stored
+        (601, 0.1)
         """
         check_positive("duration", duration, "s")
         check_positive("dt", dt, "s")
         if dt > duration:
             raise ParameterError(f"dt = {dt:g} s must not exceed duration = {duration:g} s")
         n_samples = round(duration / dt) + 1
-        if n_samples > check_int("max_samples", max_samples, 2):
-            raise ParameterError(
-                f"duration = {duration:g} s at dt = {dt:g} s would store {n_samples:.3g} "
-                f"samples; allowed at most max_samples = {max_samples} (raise dt to ≥ "
-                f"{duration / (max_samples - 1):.3g} s, or max_samples)"
-            )
-        t = np.arange(n_samples) * dt
-        initial = load if preloaded else 0.0
-        return self.simulate(t, voltage, load, initial_load=initial, clip=clip)
+        what = f"duration = {duration:g} s at dt = {dt:g} s"
+        check_steps(
+            n_samples,
+            max_steps,
+            what=what,
+            hint=f"raise dt to ≥ {duration / max(1, max_steps - 1):.3g} s",
+        )
+        every = record_stride(n_samples, record_every, max_samples, what=what)
+        v = float(
+            check_voltage(
+                "voltage",
+                broadcast_signal("voltage", voltage, 1),
+                clip=clip,
+                limit=self.voltage_limit,
+            )[0]
+        )
+        f = float(check_finite("load", load, "N"))
+        A, B, C, D = self._ss
+        x0 = -np.linalg.solve(A, B[:, 1] * f) if (preloaded and f) else None
+        Ad, Bd = _lti.zoh(A, B, dt)
+        stream = _lti.DStream(Ad, Bd, C, D, x0, n_samples=n_samples)
+        rows = (n_samples - 1) // every + 1
+        ts, ys = np.empty(rows), np.empty((rows, 3))
+        figs = _StepFigures()
+        u = np.empty((STEP_BLOCK, 2))
+        u[:, 0], u[:, 1] = v, f
+        stored = 0
+        for a in range(0, n_samples, STEP_BLOCK):
+            b = min(a + STEP_BLOCK, n_samples)
+            t = np.arange(a, b) * dt
+            y = stream(u[: b - a])
+            if every > 1:
+                figs.add(t, y[:, 0], y[:, 2], v * y[:, 2])
+            keep = slice((-a) % every, b - a, every)
+            m = len(range(*keep.indices(b - a)))
+            ts[stored : stored + m], ys[stored : stored + m] = t[keep], y[keep]
+            stored += m
+        current = ys[:, 2]
+        return ActuatorResponse(
+            time=ts,
+            voltage=np.full(rows, v),
+            load=np.full(rows, f),
+            displacement=ys[:, 0],
+            force=ys[:, 1],
+            current=current,
+            power=v * current,
+            record_every=every,
+            full_rate=figs.figures() if every > 1 else None,
+        )

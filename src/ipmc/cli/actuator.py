@@ -34,6 +34,12 @@ def step(
     duration: float = typer.Option(5.0, help="Simulated time [s]."),
     dt: float = typer.Option(1e-3, help="Sample time [s]."),
     clip: bool = typer.Option(False, help="Clip the voltage at the electrolysis limit."),
+    record_every: int | None = typer.Option(
+        None,
+        "--record-every",
+        help="Keep every N-th sample of the time series (N ≥ 1; default: every sample up to "
+        "2·10⁶ rows, then every 2nd, 4th, …). The summary is computed at the full rate.",
+    ),
     allow_extreme: bool = typer.Option(
         False, "--allow-extreme", help="Accept more than 10⁴ units in series or parallel."
     ),
@@ -44,10 +50,21 @@ def step(
     """Step response: displacement, force and current for a voltage step."""
     check_finite_options(voltage=voltage, load=load, duration=duration, dt=dt)
     check_outputs(csv=csv, plot=plot)
+    if record_every is not None and record_every < 1:
+        from ipmc.errors import ParameterError
+
+        raise ParameterError(f"--record-every must be an integer ≥ 1, got {record_every}")
     from ipmc.actuator import LinearActuator
 
     act = LinearActuator(ion=ion, n_parallel=parallel, n_series=series, allow_extreme=allow_extreme)
-    res = act.step(voltage=voltage, load=load, duration=duration, dt=dt, clip=clip)
+    res = act.step(
+        voltage=voltage,
+        load=load,
+        duration=duration,
+        dt=dt,
+        clip=clip,
+        record_every=record_every,
+    )
     params = {
         "ion": ion,
         "voltage_v": voltage,
@@ -57,6 +74,7 @@ def step(
         "duration_s": duration,
         "dt_s": dt,
         "clip": clip,
+        "record_every": res.record_every,
         "allow_extreme": allow_extreme,
     }
 

@@ -1,0 +1,158 @@
+"""Long simulations at bounded memory: ``record_every`` / ``max_samples`` (issue 14).
+
+The actuator step (:meth:`ipmc.actuator.LinearActuator.step`), the LQ servo
+(:func:`ipmc.servo.simulate_servo`) and the redoping run (:func:`ipmc.doping.simulate_redoping`)
+integrate at their full step and store every ``record_every``-th sample, with the walker's
+vocabulary (:func:`ipmc.walker.simulate_walk`). Each is checked against a second method, the
+same run stored at every sample: the decimated series must be that series sampled every k
+(bit for bit, the same integrator), and its summary must equal the full run's (peak, final,
+energy: computed at the full rate while streaming). A fixed ``record_every`` whose rows exceed
+``max_samples`` is refused up front with the numbers; the memory a long run holds is
+measured with ``tracemalloc`` against a bound derived from ``max_samples`` and the block
+length, below what the full-length series would need.
+"""
+
+from __future__ import annotations
+
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from ipmc import _lti
+from ipmc._validate import record_stride
+from ipmc.actuator import LinearActuator
+from ipmc.actuator.linear import STEP_BLOCK
+from ipmc.errors import ParameterError
+
+F8 = 8  # bytes per float64
+
+
+def peak_bytes(fn):
+    """``(result, peak bytes)`` of ``fn()`` measured by tracemalloc (numpy reports to it)."""
+    tracemalloc.start()
+    try:
+        tracemalloc.reset_peak()
+        out = fn()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return out, peak
+
+
+# --------------------------------------------------------------------------- the shared rule
+
+
+def test_stride_rule_matches_its_definition():
+    # rows(k) = #{0, k, 2k, … < n} = (n − 1) // k + 1, counted by brute force here;
+    # None: the smallest power of two whose rows fit (the walker's automatic decimation).
+    n, cap = 1000, 77
+    rows = {k: len(range(0, n, k)) for k in range(1, n + 1)}
+    auto = record_stride(n, None, cap, what="a run")
+    assert rows[auto] <= cap and rows[auto // 2] > cap and auto & (auto - 1) == 0
+    smallest = min(k for k in rows if rows[k] <= cap)
+    with pytest.raises(ParameterError, match=rf"{rows[smallest - 1]} samples.*≥ {smallest}"):
+        record_stride(n, smallest - 1, cap, what="a run")
+    assert record_stride(n, smallest, cap, what="a run") == smallest
+    with pytest.raises(ParameterError, match="record_every = 0"):
+        record_stride(n, 0, cap, what="a run")
+
+
+def test_streamed_lti_equals_one_call_and_ignores_the_blocking():
+    # DStream over blocks of any length is the same recursion as one dsim call (the
+    # second method; equal to rounding), and bit for bit the same whatever the blocking.
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(4, 4))
+    A /= 1.1 * np.max(np.abs(np.linalg.eigvals(A)))
+    B, C, D = rng.normal(size=(4, 2)), rng.normal(size=(3, 4)), rng.normal(size=(3, 2))
+    u = rng.normal(size=(20_001, 2))
+    for x0 in (None, rng.normal(size=4)):
+        ref = _lti.dsim(A, B, C, D, u, x0)
+        got = {}
+        for block in (999, 8192, u.shape[0]):
+            s = _lti.DStream(A, B, C, D, x0, n_samples=u.shape[0])
+            parts = [s(u[a : a + block]) for a in range(0, u.shape[0], block)]
+            got[block] = np.concatenate(parts)
+        np.testing.assert_allclose(got[999], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+        np.testing.assert_array_equal(got[999], got[8192])
+        np.testing.assert_array_equal(got[999], got[u.shape[0]])
+
+
+# --------------------------------------------------------------------------- actuator
+
+
+ACT_KEYS = (
+    "peak_displacement_m",
+    "time_to_peak_s",
+    "final_displacement_m",
+    "decay_fraction",
+    "peak_current_a",
+    "mean_power_w",
+    "energy_j",
+)
+
+
+@pytest.mark.parametrize("preloaded", [False, True])
+def test_actuator_decimated_step_is_the_full_step_every_k(preloaded):
+    # 30 001 samples span three block boundaries (STEP_BLOCK = 8192).
+    act = LinearActuator(ion="Na", n_parallel=2, n_series=3)
+    kw = dict(voltage=2.5, load=0.01, duration=3.0, dt=1e-4, preloaded=preloaded)
+    full = act.step(**kw, record_every=1)
+    assert full.time.size == 30_001 > 3 * STEP_BLOCK
+    for k in (7, 1000):
+        dec = act.step(**kw, record_every=k)
+        assert dec.record_every == k
+        for name in ("time", "displacement", "force", "current", "power", "voltage", "load"):
+            np.testing.assert_array_equal(getattr(dec, name), getattr(full, name)[::k])
+        s_full, s_dec = full.summary(), dec.summary()
+        for key in ACT_KEYS:
+            assert s_dec[key] == pytest.approx(s_full[key], rel=1e-12, abs=1e-300), key
+        # the rise time is interpolated on the stored samples: within their spacing
+        assert abs(s_dec["rise_time_s"] - s_full["rise_time_s"]) <= k * kw["dt"]
+
+
+def test_actuator_energy_is_the_integral_of_the_power():
+    # independent check of the streamed energy: ∫ v i dt = v ∫ i dt = v × charge, the charge
+    # from the admittance's own step response integrated by the trapezoid rule.
+    act = LinearActuator(ion="Cs")
+    dec = act.step(2.0, duration=6.0, dt=1e-4, record_every=50)
+    full = act.step(2.0, duration=6.0, dt=1e-4, record_every=1)
+    charge = np.trapezoid(full.current, full.time)
+    assert dec.summary()["energy_j"] == pytest.approx(2.0 * charge, rel=1e-12)
+
+
+def test_actuator_storage_refused_with_the_numbers_then_fits_with_record_every():
+    act = LinearActuator()
+    # 100 s at 1 ms: 100 001 samples; every 10th is 10 001 rows > 5 000.
+    n = 100_001
+    with pytest.raises(ParameterError) as info:
+        act.step(2.5, duration=100.0, dt=1e-3, record_every=10, max_samples=5_000)
+    msg = str(info.value)
+    smallest = min(k for k in range(1, n) if len(range(0, n, k)) <= 5_000)
+    assert f"{n:,} steps" in msg and f"{len(range(0, n, 10)):,} samples" in msg
+    assert "max_samples = 5,000" in msg and f"record_every ≥ {smallest}" in msg
+    ok = act.step(2.5, duration=100.0, dt=1e-3, record_every=smallest, max_samples=5_000)
+    assert ok.time.size == len(range(0, n, smallest)) <= 5_000
+    # without record_every the run is decimated automatically (a power of two)
+    auto = act.step(2.5, duration=100.0, dt=1e-3, max_samples=5_000)
+    assert auto.record_every == 32 and auto.time.size == len(range(0, n, 32))
+
+
+def test_actuator_long_step_holds_memory_bounded_by_max_samples():
+    # 20 × max_samples samples. What the run may hold: the stored rows (7 float columns:
+    # time, voltage, load, displacement, force, current, power) plus one block of
+    # STEP_BLOCK samples in flight (inputs 2, outputs 3, time 1, and the modal filters:
+    # a complex input and output per mode, 2 × 2 floats), twice over for temporaries.
+    # A series stored in full would need 7 floats × 20 × max_samples: far above the bound.
+    max_samples = 20_000
+    n = 20 * max_samples
+    act = LinearActuator()
+    n_modes = act.state_space().A.shape[0]
+    bound = F8 * (7 * max_samples + 2 * STEP_BLOCK * (2 + 3 + 1 + 4 * n_modes))
+    assert 7 * F8 * n > 2 * bound  # the test can fail: full storage breaks the bound
+    act.step(2.5, duration=1.0, dt=0.01)  # warm-up (imports, caches) outside the measurement
+    res, peak = peak_bytes(
+        lambda: act.step(2.5, duration=(n - 1) * 1e-4, dt=1e-4, max_samples=max_samples)
+    )
+    assert res.time.size <= max_samples and res.time[-1] > 0.99 * (n - 1) * 1e-4
+    assert peak < bound, (peak, bound)
