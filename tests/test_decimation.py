@@ -156,3 +156,109 @@ def test_actuator_long_step_holds_memory_bounded_by_max_samples():
     )
     assert res.time.size <= max_samples and res.time[-1] > 0.99 * (n - 1) * 1e-4
     assert peak < bound, (peak, bound)
+
+
+# --------------------------------------------------------------------------- servo
+
+SERVO_FULL_RATE = (
+    "rms_error_m",
+    "peak_voltage_v",
+    "final_voltage_v",
+    "saturation_fraction",
+    "saturated_at_end",
+    "peak_current_a",
+    "mean_power_w",
+    "energy_j",
+)
+SERVO_SERIES = (
+    "time",
+    "reference",
+    "displacement",
+    "measurement",
+    "estimated_displacement",
+    "voltage",
+    "control",
+    "integrator",
+    "saturated",
+    "current",
+    "power",
+)
+
+
+@pytest.fixture(scope="module")
+def servo_design():
+    from ipmc.servo import design_lq_servo
+
+    return design_lq_servo("Na")
+
+
+@pytest.mark.parametrize("reference", ["square:0.001:4", "square:0.004:4"])
+def test_servo_decimated_run_is_the_full_run_every_k(servo_design, reference):
+    # 9 s at 1 ms: 9 001 samples over three blocks; noisy (seeded) and, for the 4 mm
+    # square (beyond the static range), saturated: the anti-windup branch is exercised.
+    import warnings
+
+    from ipmc.servo import simulate_servo
+    from ipmc.servo.simulate import BLOCK
+
+    kw = dict(reference=reference, duration=9.0, noise=2e-6, seed=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        full = simulate_servo(servo_design, **kw, record_every=1)
+        assert full.time.size == 9_001 > 2 * BLOCK
+        for k in (3, 250):
+            dec = simulate_servo(servo_design, **kw, record_every=k)
+            assert dec.record_every == k and dec.full_rate is not None
+            for name in SERVO_SERIES:
+                np.testing.assert_array_equal(getattr(dec, name), getattr(full, name)[::k])
+            s_full, s_dec = full.summary(), dec.summary()
+            for key in SERVO_FULL_RATE:
+                assert s_dec[key] == pytest.approx(s_full[key], rel=1e-12), key
+    assert 0 < s_full["saturation_fraction"] < 1 or reference.endswith("0.001:4")
+
+
+def test_servo_storage_refused_with_the_numbers_then_fits(servo_design):
+    from ipmc.servo import simulate_servo
+
+    n = 3_001  # 3 s at 1 ms
+    with pytest.raises(ParameterError) as info:
+        simulate_servo(servo_design, None, "step:0.001", 3.0, record_every=2, max_samples=1_000)
+    msg = str(info.value)
+    smallest = min(k for k in range(1, n) if len(range(0, n, k)) <= 1_000)
+    assert f"{n:,} steps" in msg and f"{len(range(0, n, 2)):,} samples" in msg
+    assert "max_samples = 1,000" in msg and f"record_every ≥ {smallest}" in msg
+    ok = simulate_servo(
+        servo_design, None, "step:0.001", 3.0, record_every=smallest, max_samples=1_000
+    )
+    assert ok.time.size == len(range(0, n, smallest))
+    auto = simulate_servo(servo_design, None, "step:0.001", 3.0, max_samples=1_000)
+    assert auto.record_every == 4 and auto.time.size == len(range(0, n, 4))
+
+
+def test_servo_long_run_holds_memory_bounded_by_max_samples(servo_design, monkeypatch):
+    # A run of 10 × max_samples samples against a short run of two blocks (the fixed cost:
+    # design matrices, modal forms, the block in flight). The long run may hold more only
+    # by its stored rows: 11 columns (one bool, counted as a float) × max_samples, twice
+    # over for slack. Stored in full it would hold 11 × (n − n_short) floats more, far
+    # beyond. The block is shrunk to 64 samples (a module constant) so that a short run
+    # already dwarfs it (tracemalloc slows the per-sample loop ≈ 20×).
+    import ipmc.servo.simulate as servo_sim
+
+    monkeypatch.setattr(servo_sim, "BLOCK", 64)
+    max_samples = 200
+    n, n_short = 10 * max_samples, 2 * 64
+    h = servo_design.dt
+    allowed = 2 * 11 * F8 * max_samples
+    assert 11 * F8 * (n - n_short) > 2 * allowed  # full-length storage breaks the bound
+
+    def run(n_samples):
+        return servo_sim.simulate_servo(
+            servo_design, None, "square:0.001:2", (n_samples - 1) * h, max_samples=max_samples
+        )
+
+    run(n_short)  # warm-up (imports, caches) outside the measurements
+    short, peak_short = peak_bytes(lambda: run(n_short))
+    res, peak = peak_bytes(lambda: run(n))
+    assert short.record_every == 1 and res.record_every == 16
+    assert res.time.size <= max_samples
+    assert peak - peak_short < allowed, (peak, peak_short, allowed)

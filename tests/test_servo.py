@@ -523,13 +523,16 @@ def test_discrete_block_without_continuous_equivalent():
 
 
 def test_long_run_refused_up_front(design):
-    # issue 14: a run whose stored samples exceed max_samples is refused before any work,
-    # with the numbers (1e9 s at the design's 1 ms sample time = 1e12 samples).
+    # issue 14: a run beyond max_steps (1e9 s at the design's 1 ms sample time = 1e12
+    # samples) is refused before any work, with the numbers; so is a fixed record_every
+    # whose stored rows exceed max_samples (1 s at 1 ms: 1 001 rows > 100).
     h = design.dt
-    with pytest.raises(ParameterError, match=r"1e\+12 samples.*max_samples = 2000000"):
+    with pytest.raises(ParameterError, match=r"1e\+12 steps.*max_steps = 100,000,000"):
         simulate_servo(design, reference="step:0.002", duration=1e12 * h)
-    with pytest.raises(ParameterError, match="max_samples = 100"):
-        simulate_servo(design, reference="step:0.002", duration=1.0, max_samples=100)
+    with pytest.raises(ParameterError, match="1,001 samples > max_samples = 100"):
+        simulate_servo(
+            design, reference="step:0.002", duration=1.0, record_every=1, max_samples=100
+        )
 
 
 def test_square_and_sine_references_are_the_shared_laws():

@@ -29,16 +29,40 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from ipmc._validate import check_int, check_positive
+from ipmc import _lti
+from ipmc._validate import check_int, check_positive, check_steps, record_stride
 from ipmc.errors import ParameterError
 from ipmc.servo.design import ServoDesign
 from ipmc.servo.plant import as_plant, balanced, discretize, run
 from ipmc.servo.reference import Reference
 
-__all__ = ["MAX_SAMPLES", "ServoResult", "UnreachableReferenceWarning", "simulate_servo"]
+__all__ = [
+    "MAX_SAMPLES",
+    "MAX_STEPS",
+    "ServoResult",
+    "UnreachableReferenceWarning",
+    "simulate_servo",
+]
 
 MAX_SAMPLES = 2_000_000
-"""Default limit on the controller samples of one servo run (each stored; ≈ 200 MB)."""
+"""Default limit on the stored rows of one servo run (≈ 200 MB)."""
+
+MAX_STEPS = 100_000_000
+"""Default limit on the controller samples of one servo run (its compute time: hours)."""
+
+BLOCK = 4096
+"""Controller samples per streamed block (the reference, noise and current in flight)."""
+
+_FULL_RATE_KEYS = (
+    "rms_error_m",
+    "peak_voltage_v",
+    "final_voltage_v",
+    "saturation_fraction",
+    "saturated_at_end",
+    "peak_current_a",
+    "mean_power_w",
+    "energy_j",
+)
 
 
 class UnreachableReferenceWarning(UserWarning):
@@ -79,6 +103,13 @@ class ServoResult:
         The reference leaves the design model's static range ``output_range`` at some time.
     output_range : tuple of float
         That range [m].
+    record_every : int
+        Stride of the stored samples: the series holds every ``record_every``-th controller
+        sample (1: every sample).
+    full_rate : dict or None
+        For a decimated run (``record_every`` > 1), the summary figures computed on the
+        full-rate signals while streaming (see :meth:`summary`); None when every sample is
+        stored.
 
     Examples
     --------
@@ -105,6 +136,8 @@ class ServoResult:
     anti_windup: bool
     reference_unreachable: bool
     output_range: tuple[float, float]
+    record_every: int = 1
+    full_rate: dict[str, float | bool] | None = None
 
     def summary(self) -> dict[str, float | bool]:
         """Scalar figures of the run.
@@ -128,6 +161,13 @@ class ServoResult:
         * ``reference_unreachable`` — the flag; ``saturated_at_end`` — saturated throughout
           the last 5 % of the run;
         * ``peak_current_a``, ``mean_power_w``, ``energy_j``.
+
+        Of a decimated run (``record_every`` > 1), ``rms_error_m``, ``peak_voltage_v``,
+        ``final_voltage_v``, ``saturation_fraction``, ``saturated_at_end``,
+        ``peak_current_a``, ``mean_power_w`` and ``energy_j`` are exact: computed on the
+        full-rate signals while streaming (:attr:`full_rate`), not on the stored samples.
+        The step figures, the steady-state error and the drift are read from the stored
+        samples (plateaus counted in stored samples; times within ``record_every`` × dt).
         """
         t, y, r, v = self.time, self.displacement, self.reference, self.voltage
         # Plateaus: stretches of constant reference of ≥ 3 samples; a "change" runs from the
@@ -189,6 +229,8 @@ class ServoResult:
                 "energy_j": float(np.sum(self.power[:-1] * np.diff(t))),
             }
         )
+        if self.full_rate is not None:
+            out.update({key: self.full_rate[key] for key in _FULL_RATE_KEYS})
         return out
 
     def to_pandas(self) -> pd.DataFrame:
@@ -253,7 +295,9 @@ def simulate_servo(
     noise: float = 0.0,
     seed: int | None = 0,
     anti_windup: bool = True,
+    record_every: int | None = None,
     max_samples: int = MAX_SAMPLES,
+    max_steps: int = MAX_STEPS,
 ) -> ServoResult:
     """Run the discrete LQ servo against a continuous plant.
 
@@ -279,9 +323,22 @@ def simulate_servo(
         Seed of the noise generator (explicit, for reproducible runs).
     anti_windup : bool
         Conditional integration while saturated (default); False to compare without it.
+    record_every : int, optional
+        Keep the time series at every ``record_every``-th controller sample. Default None:
+        every sample while at most ``max_samples`` rows are stored, then every 2nd, 4th, …
+        (uniform decimation, so the series spans the whole run). The loop always runs at
+        the full rate (the decimation changes no sample); the error, voltage, current,
+        power and energy figures of :meth:`ServoResult.summary` are computed on the
+        full-rate signals while streaming, not on the decimated ones. A fixed
+        ``record_every`` whose series would exceed ``max_samples`` rows is refused up front
+        (ParameterError with the numbers).
     max_samples : int
-        Largest number of controller samples (``duration / dt + 1``, each stored); a longer
-        run is refused before any work (shorten ``duration``, or raise this limit).
+        Largest number of time-series rows kept (default 2·10⁶: ≈ 180 MB).
+    max_steps : int
+        Largest number of controller samples (``duration / dt + 1``, default 10⁸); a longer
+        run is refused before any work (shorten ``duration``, or raise this limit). The
+        reference, the noise and the current are generated in blocks of :data:`BLOCK`
+        samples, so memory does not grow with the run, only with the stored rows.
 
     Returns
     -------
@@ -301,6 +358,9 @@ def simulate_servo(
     >>> s = simulate_servo(d, reference="step:0.002", duration=5.0).summary()
     >>> bool(s["steady_state_error_rel"] < 1e-3), bool(s["peak_voltage_v"] <= 3.0)
     (True, True)
+    >>> long = simulate_servo(d, reference="square:0.001:4", duration=40.0, record_every=10)
+    >>> long.time.size, round(float(long.time[1]), 6)  # 40 001 samples run, 4 001 stored
+    (4001, 0.01)
     """
     if not isinstance(design, ServoDesign):
         raise ParameterError(
@@ -316,33 +376,43 @@ def simulate_servo(
         raise ParameterError(
             f"duration = {duration:g} s must cover at least two samples of {h:g} s"
         )
-    max_samples = check_int("max_samples", max_samples, 2)
     n_steps = int(round(duration / h)) + 1
-    if n_steps > max_samples:
-        raise ParameterError(
-            f"duration = {duration:g} s at the design's sample time {h:g} s needs {n_steps:.3g} "
-            f"samples; allowed at most max_samples = {max_samples} (duration ≤ "
-            f"{(max_samples - 1) * h:.6g} s, or raise max_samples)"
-        )
+    what = f"duration = {duration:g} s at the design's sample time {h:g} s"
+    check_steps(
+        n_steps, max_steps, what=what, hint=f"duration ≤ {(max(2, max_steps) - 1) * h:.6g} s"
+    )
+    every = record_stride(n_steps, record_every, max_samples, what=what)
     noise = check_positive("noise", noise, "m", allow_zero=True)
     if seed is not None:
         seed = check_int("seed", seed, 0)
     sp = design.plant if plant is None else as_plant(plant)
 
-    t = np.arange(n_steps) * h
     if callable(reference) and not isinstance(reference, (str, Reference)):
-        r = np.asarray(reference(t), dtype=float)
-        if r.shape != t.shape or not np.all(np.isfinite(r)):
-            raise ParameterError("a reference function must return one finite value [m] per time")
-    else:
-        r = Reference.parse(reference).sample(t)
+        ref_fn = reference
 
+        def ref_at(t: np.ndarray) -> np.ndarray:
+            r = np.asarray(ref_fn(t), dtype=float)
+            if r.shape != t.shape or not np.all(np.isfinite(r)):
+                raise ParameterError(
+                    "a reference function must return one finite value [m] per time"
+                )
+            return r
+    else:
+        ref_at = Reference.parse(reference).sample
+
+    # The reference first, block by block: checked and its range known before any work.
     lo, hi = design.output_range
     tol = 1e-9 * max(abs(lo), abs(hi))
-    unreachable = bool(np.any(r > hi + tol) or np.any(r < lo - tol))
+    unreachable, r_far = False, 0.0
+    for a in range(0, n_steps, BLOCK):
+        rb = ref_at(np.arange(a, min(a + BLOCK, n_steps)) * h)
+        j = int(np.argmax(np.abs(rb)))
+        if abs(rb[j]) > abs(r_far):
+            r_far = float(rb[j])
+        unreachable = unreachable or bool(np.any(rb > hi + tol) or np.any(rb < lo - tol))
     if unreachable:
         warnings.warn(
-            f"the reference reaches {float(r[np.argmax(np.abs(r))]) * 1e3:.4g} mm, outside the "
+            f"the reference reaches {r_far * 1e3:.4g} mm, outside the "
             f"static range [{lo * 1e3:.4g}, {hi * 1e3:.4g}] mm the actuator reaches within "
             f"±{design.voltage_limit:g} V; the servo will saturate and cannot track it",
             UnreachableReferenceWarning,
@@ -350,7 +420,6 @@ def simulate_servo(
         )
 
     rng = np.random.default_rng(seed)
-    e_noise = rng.normal(0.0, noise, n_steps) if noise > 0 else np.zeros(n_steps)
 
     # Controller (design model) matrices.
     Ad, Bd, Cd = (
@@ -372,67 +441,126 @@ def simulate_servo(
         A1, B1, C1, D1 = discretize(pre, h, "pre")
         b1, c1, d1 = B1[:, 0], C1[0], float(D1[0, 0])
         x1 = np.zeros(A1.shape[0])
+    # Current: the admittance driven by the applied voltage, streamed block by block.
+    admittance = None
+    if sp.admittance is not None:
+        adm = balanced(sp.admittance, "admittance")
+        admittance = _lti.DStream(*discretize(adm, h, "admittance"), n_samples=n_steps)
 
     n = Ad.shape[0]
     xh = np.zeros(n)
     xp = np.zeros(Ap.shape[0])
     z = 0.0
     u_prev = 0.0
-    y = np.empty(n_steps)
-    ym = np.empty(n_steps)
-    yh = np.empty(n_steps)
-    v = np.empty(n_steps)
-    w_out = np.empty(n_steps)
-    zs = np.empty(n_steps)
-    sat = np.zeros(n_steps, dtype=bool)
-    for k in range(n_steps):
-        yk = cp @ xp + dp * u_prev
-        ymk = yk + e_noise[k]
-        rk = r[k]
-        yhk = cd @ xh
-        wk = -(K @ xh) + kr * rk - Ki * z
-        wb = min(max(wk, wlo), whi)
-        if comp is not None:
-            vk = comp.voltage_scalar(wb)
-        else:
-            vk = wb
-        vk = min(max(vk, -vlim), vlim)
-        ek = ymk - rk
-        saturated = wb != wk
-        if not (anti_windup and saturated and (wk - wb) * (-Ki * ek) > 0):
-            z_next = z + h * ek
-        else:
-            z_next = z
-        y[k], ym[k], yh[k], v[k], w_out[k], zs[k], sat[k] = yk, ymk, yhk, vk, wk, z, saturated
-        # Observer with the input the LTI block is believed to receive.
-        xh = Ad @ xh + bd * wb + L * (ymk - yhk)
-        z = z_next
-        if pre is not None:
-            fk = c1 @ x1 + d1 * vk  # output of the block before the map, held over the sample
-            x1 = A1 @ x1 + b1 * vk
-        else:
-            fk = vk
-        up = float(n_true(np.asarray([fk]))[0]) if n_true is not None else fk
-        xp = Ap @ xp + bp * up
-        u_prev = up
+    rows = (n_steps - 1) // every + 1
+    cols = {name: np.empty(rows) for name in ("t", "r", "y", "ym", "yh", "v", "w", "z", "i")}
+    sat_out = np.zeros(rows, dtype=bool)
+    y, ym, yh = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
+    v, w_out, zs = np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK)
+    sat = np.zeros(BLOCK, dtype=bool)
+    # Full-rate figures, accumulated while streaming.
+    sq_err = peak_v = n_sat = p_sum = energy = peak_i = 0.0
+    i_finite = True
+    last_unsat = -1
+    t_prev = p_prev = 0.0
+    stored = 0
+    for a in range(0, n_steps, BLOCK):
+        m = min(BLOCK, n_steps - a)
+        t = np.arange(a, a + m) * h
+        r = ref_at(t)
+        e_noise = rng.normal(0.0, noise, m) if noise > 0 else np.zeros(m)
+        for j in range(m):
+            yk = cp @ xp + dp * u_prev
+            ymk = yk + e_noise[j]
+            rk = r[j]
+            yhk = cd @ xh
+            wk = -(K @ xh) + kr * rk - Ki * z
+            wb = min(max(wk, wlo), whi)
+            if comp is not None:
+                vk = comp.voltage_scalar(wb)
+            else:
+                vk = wb
+            vk = min(max(vk, -vlim), vlim)
+            ek = ymk - rk
+            saturated = wb != wk
+            if not (anti_windup and saturated and (wk - wb) * (-Ki * ek) > 0):
+                z_next = z + h * ek
+            else:
+                z_next = z
+            y[j], ym[j], yh[j], v[j], w_out[j], zs[j], sat[j] = yk, ymk, yhk, vk, wk, z, saturated
+            # Observer with the input the LTI block is believed to receive.
+            xh = Ad @ xh + bd * wb + L * (ymk - yhk)
+            z = z_next
+            if pre is not None:
+                fk = c1 @ x1 + d1 * vk  # output of the block before the map, held over the sample
+                x1 = A1 @ x1 + b1 * vk
+            else:
+                fk = vk
+            up = float(n_true(np.asarray([fk]))[0]) if n_true is not None else fk
+            xp = Ap @ xp + bp * up
+            u_prev = up
+        vb, sb = v[:m], sat[:m]
+        ib = admittance(vb)[:, 0] if admittance is not None else np.full(m, np.nan)
+        pb = vb * ib
+        sq_err += float(np.sum((y[:m] - r) ** 2))
+        peak_v = max(peak_v, float(np.max(np.abs(vb))))
+        n_sat += int(np.count_nonzero(sb))
+        if not sb.all():
+            last_unsat = a + int(np.nonzero(~sb)[0][-1])
+        i_finite = i_finite and bool(np.all(np.isfinite(ib)))
+        if i_finite:
+            peak_i = max(peak_i, float(np.max(np.abs(ib))))
+        p_sum += float(np.sum(pb))
+        if a > 0:
+            energy += p_prev * (float(t[0]) - t_prev)
+        energy += float(np.sum(pb[:-1] * np.diff(t)))
+        t_prev, p_prev = float(t[-1]), float(pb[-1])
+        keep = slice((-a) % every, m, every)
+        k = len(range(*keep.indices(m)))
+        out = slice(stored, stored + k)
+        for name, src in (
+            ("t", t),
+            ("r", r),
+            ("y", y),
+            ("ym", ym),
+            ("yh", yh),
+            ("v", v),
+            ("w", w_out),
+            ("z", zs),
+            ("i", ib),
+        ):
+            cols[name][out] = src[keep]
+        sat_out[out] = sat[keep]
+        stored += k
 
-    current = np.full(n_steps, np.nan)
-    if sp.admittance is not None:
-        current = run(balanced(sp.admittance, "admittance"), t, v, "admittance")
+    full_rate = None
+    if every > 1:
+        full_rate = {
+            "rms_error_m": float(np.sqrt(sq_err / n_steps)),
+            "peak_voltage_v": peak_v,
+            "final_voltage_v": float(v[(n_steps - 1) % BLOCK]),
+            "saturation_fraction": n_sat / n_steps,
+            "saturated_at_end": bool(last_unsat < n_steps - max(1, n_steps // 20)),
+            "peak_current_a": peak_i if i_finite else np.nan,
+            "mean_power_w": p_sum / n_steps,
+            "energy_j": energy,
+        }
     return ServoResult(
-        time=t,
-        reference=r,
-        displacement=y,
-        measurement=ym,
-        estimated_displacement=yh,
-        voltage=v,
-        control=w_out,
-        integrator=zs,
-        saturated=sat,
-        current=current,
-        power=v * current,
+        time=cols["t"],
+        reference=cols["r"],
+        displacement=cols["y"],
+        measurement=cols["ym"],
+        estimated_displacement=cols["yh"],
+        voltage=cols["v"],
+        control=cols["w"],
+        integrator=cols["z"],
+        saturated=sat_out,
+        current=cols["i"],
+        power=cols["v"] * cols["i"],
         voltage_limit=vlim,
         anti_windup=bool(anti_windup),
         reference_unreachable=unreachable,
         output_range=(lo, hi),
+        record_every=every,
+        full_rate=full_rate,
     )
