@@ -33,7 +33,7 @@ from ipmc import _lti
 from ipmc._validate import check_int, check_positive, check_steps, record_stride
 from ipmc.errors import ParameterError
 from ipmc.servo.design import ServoDesign
-from ipmc.servo.plant import as_plant, balanced, discretize, run
+from ipmc.servo.plant import as_plant, balanced, discretize
 from ipmc.servo.reference import Reference
 
 __all__ = [
