@@ -262,3 +262,94 @@ def test_servo_long_run_holds_memory_bounded_by_max_samples(servo_design, monkey
     assert short.record_every == 1 and res.record_every == 16
     assert res.time.size <= max_samples
     assert peak - peak_short < allowed, (peak, peak_short, allowed)
+
+
+# --------------------------------------------------------------------------- redoping
+
+REDOPING_SERIES = ("time", "bath_time", "fractions", "exercise", "segment")
+
+
+def stored_mask(res_full, k):
+    """Rows a stride-k run keeps: sample index ≡ 0 (mod k), and every segment's last."""
+    g = np.arange(res_full.time.size)
+    seg = res_full.segment
+    last = np.r_[seg[1:] != seg[:-1], True]
+    last[0] = res_full.time.size == 1
+    return (g % k == 0) | last
+
+
+def test_redoping_decimated_run_is_the_full_run_every_k():
+    # the chapter's protocol (baths with exercise, 10 min rinses) at dt = 5 s: 5 761 samples
+    # over 10 segments; stride 7 and 100 keep every k-th sample plus each segment's end.
+    from ipmc.doping import simulate_redoping
+    from ipmc.doping.schedule import chapter_protocol
+
+    sched = chapter_protocol(exercise=0.5)
+    full = simulate_redoping("TEA", "Na", sched, dt=5.0, record_every=1)
+    for k in (7, 100):
+        dec = simulate_redoping("TEA", "Na", sched, dt=5.0, record_every=k)
+        keep = stored_mask(full, k)
+        assert dec.record_every == k and dec.time.size == int(keep.sum())
+        for name in REDOPING_SERIES:
+            np.testing.assert_array_equal(getattr(dec, name), getattr(full, name)[keep])
+        # every figure of the summary is the full run's (the final sample is a segment end;
+        # max_sum_error is taken over every sample while streaming)
+        assert dec.summary() == full.summary()
+        for bt in (600.0, 1800.0, 7200.0):  # exact: each rinse's ends are stored
+            assert dec.time_at_bath_time(bt) == full.time_at_bath_time(bt)
+
+
+def test_redoping_diffusion_decimated_run_reads_the_same_integration():
+    # the BDF steps do not depend on the output times, so the stored profiles are the full
+    # run's at the kept samples, exactly
+    from ipmc.doping import InterdiffusionModel, simulate_redoping
+    from ipmc.doping.schedule import bath, rinse
+
+    sched = [bath(30.0, "Na", exercise=1.0), rinse(10.0), bath(20.0, "Na")]
+    kw = dict(model="diffusion", diffusion=InterdiffusionModel(n_cells=8), dt=30.0)
+    full = simulate_redoping("TEA", "Na", sched, **kw, record_every=1)
+    dec = simulate_redoping("TEA", "Na", sched, **kw, record_every=4)
+    keep = stored_mask(full, 4)
+    assert 3 < dec.time.size == int(keep.sum()) < full.time.size
+    for name in (*REDOPING_SERIES, "profiles"):
+        np.testing.assert_array_equal(getattr(dec, name), getattr(full, name)[keep])
+
+
+def test_redoping_storage_refused_with_the_numbers_then_fits():
+    from ipmc.doping import simulate_redoping
+    from ipmc.doping.schedule import bath
+
+    n = 1 + 600  # 600 min at dt = 60 s
+    with pytest.raises(ParameterError) as info:
+        simulate_redoping("TEA", "Na", [bath(600.0)], dt=60.0, record_every=5, max_samples=50)
+    msg = str(info.value)
+    assert f"{n:,} steps" in msg and "121 samples > max_samples = 50" in msg  # 0, 5, …, 600
+    ok = simulate_redoping("TEA", "Na", [bath(600.0)], dt=60.0, record_every=13, max_samples=50)
+    # 0, 13, …, 598 and the end (600): 47 rows
+    assert ok.time.size == len(range(0, n, 13)) + 1 == 48
+    assert ok.summary()["final_time_s"] == 36_000.0
+
+
+def test_redoping_long_run_holds_memory_bounded_by_max_samples():
+    # 10⁶ samples (a 10⁶ s bath at dt = 1 s) with max_samples = 10⁵, against a short run of
+    # two blocks (the fixed cost and the block in flight). The long run may hold more only by
+    # its stored rows: time, bath time, exercise, segment and 2 fractions (6 × 8 bytes) ×
+    # max_samples, twice over for slack; stored in full it would need 6 × 8 × 10⁶ bytes.
+    from ipmc.doping import simulate_redoping
+    from ipmc.doping.schedule import Segment
+    from ipmc.doping.simulate import BLOCK
+
+    max_samples, n = 100_000, 1_000_000
+    n_short = 2 * BLOCK
+    allowed = 2 * 6 * F8 * max_samples
+    assert 6 * F8 * (n - n_short) > 2 * allowed
+
+    def run(n_samples):
+        seg = [Segment(duration=float(n_samples - 1), bath="Na")]
+        return simulate_redoping("TEA", "Na", seg, dt=1.0, max_samples=max_samples)
+
+    run(100)  # warm-up
+    short, peak_short = peak_bytes(lambda: run(n_short))
+    res, peak = peak_bytes(lambda: run(n))
+    assert short.record_every == 1 and res.record_every == 16
+    assert peak - peak_short < allowed, (peak, peak_short, allowed)

@@ -561,10 +561,10 @@ def test_mission_file_builds_the_table_from_the_swimmer(tmp_path):
 def test_long_schedule_refused_up_front():
     # issue 14: `dope --minutes 1e12` asked for 1e12 stored compositions (a MemoryError);
     # now refused before any work, with the numbers.
-    with pytest.raises(ParameterError, match=r"1e\+12 samples.*max_samples = 2000000"):
+    with pytest.raises(ParameterError, match=r"1e\+12 steps.*max_steps = 1,000,000,000"):
         simulate_redoping("TEA", "Na", [bath(1e12, "Na")])
     # a long schedule at a coarser dt is fine; the stored sample count is as documented
     r = simulate_redoping("TEA", "Na", [bath(600.0, "Na"), rinse(10.0)], dt=600.0)
     assert r.time.size == 1 + 60 + 1  # Σ ceil(duration / dt) + 1
-    with pytest.raises(ParameterError, match="max_samples = 10"):
-        simulate_redoping("TEA", "Na", [bath(600.0, "Na")], dt=60.0, max_samples=10)
+    with pytest.raises(ParameterError, match="601 samples > max_samples = 10"):
+        simulate_redoping("TEA", "Na", [bath(600.0, "Na")], dt=60.0, record_every=1, max_samples=10)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ipmc._validate import check_int, check_positive, names
+from ipmc._validate import check_positive, check_steps, names, record_stride
 from ipmc.doping.diffusion import InterdiffusionModel
 from ipmc.doping.kinetics import ExchangeKinetics, as_bath, as_composition
 from ipmc.doping.schedule import Segment, as_schedule, exercise_intensity
@@ -26,6 +26,7 @@ from ipmc.errors import ParameterError
 
 __all__ = [
     "MAX_SAMPLES",
+    "MAX_STEPS",
     "MEASUREMENT_VOLTAGE",
     "RedopingResult",
     "peak_current",
@@ -33,7 +34,13 @@ __all__ = [
 ]
 
 MAX_SAMPLES = 2_000_000
-"""Default limit on the compositions a redoping run stores (≈ 400 days at dt = 60 s)."""
+"""Default limit on the compositions a redoping run stores (≈ 4 years at dt = 60 s)."""
+
+MAX_STEPS = 1_000_000_000
+"""Default limit on the full-rate samples of one redoping run (its compute time)."""
+
+BLOCK = 1 << 15
+"""Samples per streamed block of a first-order segment (the memory in flight)."""
 
 MEASUREMENT_VOLTAGE: float = 2.0
 """Step voltage [V] of the chapter's measurement (§8.6.1)."""
@@ -120,6 +127,12 @@ class RedopingResult:
     kinetics : ExchangeKinetics
         Exchange kinetics of the run (used by :meth:`fractions_at` to evaluate the exact
         first-order solution between samples).
+    record_every : int
+        Stride of the stored samples: every ``record_every``-th sample of the run, and
+        each segment's end (1: every sample).
+    full_rate : dict or None
+        For a decimated first-order run, ``max_sum_error`` computed on every sample while
+        streaming (see :meth:`summary`); None when every sample is stored.
 
     Examples
     --------
@@ -136,6 +149,8 @@ class RedopingResult:
     model: str
     profiles: np.ndarray | None = None
     kinetics: ExchangeKinetics = field(default_factory=ExchangeKinetics, repr=False)
+    record_every: int = 1
+    full_rate: dict[str, float] | None = None
     _pieces: tuple[_Piece, ...] = field(default=(), repr=False, compare=False)
 
     # -- compositions -----------------------------------------------------------------------
@@ -276,6 +291,11 @@ class RedopingResult:
         """Final time [s], bath time [s], final fractions ``x_<ion>`` and the largest
         deviation of ``Σx`` from 1.
 
+        The final sample is always stored (a segment's end), so the final figures are
+        exact at any ``record_every``; of a decimated first-order run ``max_sum_error`` is
+        computed on every sample while streaming (:attr:`full_rate`), of a decimated
+        diffusion run on the stored samples.
+
         Examples
         --------
         >>> round(simulate_redoping("TEA", "Na", 10800.0).summary()["x_Na"], 4)  # 1 − e^{−0.5}
@@ -286,6 +306,8 @@ class RedopingResult:
             "bath_time_s": float(self.bath_time[-1]),
             "max_sum_error": float(np.abs(self.fractions.sum(axis=1) - 1.0).max()),
         }
+        if self.full_rate is not None:
+            out["max_sum_error"] = self.full_rate["max_sum_error"]
         for j, ion in enumerate(self.ions):
             out[f"x_{ion}"] = float(self.fractions[-1, j])
         return out
@@ -334,7 +356,9 @@ def simulate_redoping(
     model: str = "first_order",
     diffusion: InterdiffusionModel | None = None,
     dt: float = 60.0,
+    record_every: int | None = None,
     max_samples: int = MAX_SAMPLES,
+    max_steps: int = MAX_STEPS,
 ) -> RedopingResult:
     """Compositions of a film taken through a doping ``schedule`` (chapter §8.6).
 
@@ -354,10 +378,23 @@ def simulate_redoping(
     diffusion : InterdiffusionModel, optional
         Settings of the diffusion model.
     dt : float
-        Sample spacing [s] of the stored compositions (each segment's ends always sampled).
+        Sample spacing [s] of the compositions (each segment's ends always sampled): the
+        run has ``Σ ceil(segment duration / dt) + 1`` samples.
+    record_every : int, optional
+        Keep the compositions at every ``record_every``-th sample (and at each segment's
+        end, so that :meth:`RedopingResult.time_at_bath_time` stays exact). Default None:
+        every sample while at most ``max_samples`` rows are stored, then every 2nd, 4th, …
+        (uniform decimation, so the series spans the whole schedule). The first-order
+        model still evaluates every sample, in blocks of :data:`BLOCK` (its
+        ``max_sum_error`` is computed on all of them, not on the decimated ones); the
+        diffusion model integrates as before and is only read out at the stored samples.
+        A fixed ``record_every`` whose series would exceed ``max_samples`` rows is refused
+        up front (ParameterError with the numbers).
     max_samples : int
-        Largest number of stored samples (``Σ ceil(segment duration / dt) + 1``); a longer
-        schedule is refused before any work (raise ``dt``, or this limit).
+        Largest number of rows kept (default 2·10⁶).
+    max_steps : int
+        Largest number of samples of the run (default 10⁹); a longer schedule is refused
+        before any work (raise ``dt``, or this limit).
 
     Returns
     -------
@@ -372,6 +409,9 @@ def simulate_redoping(
     >>> t30 = moved.time_at_bath_time(30 * 60.0)
     >>> round(still.composition_at(t180)["Na"] - moved.composition_at(t30)["Na"], 12)
     0.0
+    >>> year = simulate_redoping("TEA", "Na", 365 * 86400.0, record_every=1440)
+    >>> year.time.size, float(year.time[1])  # a sample a minute, one a day stored
+    (366, 86400.0)
     """
     from ipmc.actuator import available_ions, get_ion
 
@@ -385,17 +425,23 @@ def simulate_redoping(
     if schedule is None:
         raise ParameterError("schedule is required: a duration [s], a Segment or a list")
     segments = as_schedule(schedule)
-    max_samples = check_int("max_samples", max_samples, 2)
-    n_samples = 1 + sum(
-        max(1, math.ceil(s.duration / dt - 1e-9)) for s in segments if s.duration > 0.0
+    # Samples: 0, then ceil(duration / dt) per (non-empty) segment; each segment's end kept.
+    counts = [max(1, math.ceil(s.duration / dt - 1e-9)) for s in segments if s.duration > 0.0]
+    n_samples = 1 + sum(counts)
+    ends = np.cumsum(counts, dtype=np.int64)
+    total = sum(s.duration for s in segments)
+    what = f"the schedule of {total:.6g} s at dt = {dt:g} s"
+    check_steps(
+        n_samples,
+        max_steps,
+        what=what,
+        hint=f"raise dt to ≥ {total / max(1, max_steps - 1 - len(segments)):.3g} s",
     )
-    if n_samples > max_samples:
-        total = sum(s.duration for s in segments)
-        raise ParameterError(
-            f"the schedule lasts {total:.6g} s; at dt = {dt:g} s it would store "
-            f"{n_samples:.3g} samples; allowed at most max_samples = {max_samples} "
-            f"(raise dt to ≥ {total / max(1, max_samples - 1 - len(segments)):.3g} s, or max_samples)"
-        )
+
+    def stored_rows(k: int) -> int:
+        return len(range(0, n_samples, k)) + int(np.count_nonzero(ends % k))
+
+    every = record_stride(n_samples, record_every, max_samples, what=what, rows=stored_rows)
     ions = _ion_order(film, segments, bath_ion)
     for ion in ions:
         try:
@@ -413,16 +459,24 @@ def simulate_redoping(
         dmodel = diffusion if diffusion is not None else InterdiffusionModel()
         profile = dmodel.uniform(x)
 
-    times, btimes, rows, us, segs, profs = [0.0], [0.0], [x.copy()], [np.nan], [0], []
-    if profile is not None:
-        profs.append(profile.copy())
+    n_rows = stored_rows(every)
+    times, btimes = np.empty(n_rows), np.empty(n_rows)
+    rows = np.empty((n_rows, len(ions)))
+    us, segs = np.empty(n_rows), np.zeros(n_rows, dtype=int)
+    profs = np.empty((n_rows, *profile.shape)) if profile is not None else None
+    times[0], btimes[0], rows[0], us[0] = 0.0, 0.0, x, np.nan
+    if profs is not None:
+        profs[0] = profile
+    stored = 1
+    sum_error = float(abs(x.sum() - 1.0))
+    plain_rate = type(kin).integrated_rate is ExchangeKinetics.integrated_rate
     pieces = []
-    t0, b0 = 0.0, 0.0
+    t0, b0, g0 = 0.0, 0.0, 0  # start time, bath time and sample index of the segment
     for k, seg in enumerate(segments):
         if seg.duration == 0.0:
             continue
         n = max(1, math.ceil(seg.duration / dt - 1e-9))
-        tau = np.linspace(0.0, seg.duration, n + 1)
+        step = seg.duration / n  # the grid of np.linspace(0, duration, n + 1)
         if seg.rinse:
             x_eq, u, bath = None, float("nan"), None
         else:
@@ -440,13 +494,40 @@ def simulate_redoping(
                 u = exercise_intensity(seg.drive, comp_now)
             else:
                 u = seg.exercise
+        u_val = float("nan") if (seg.rinse or callable(u)) else float(u)
+        bath_scale = 0.0 if seg.rinse else 1.0
+
+        def keep_of(j: np.ndarray, g0: int = g0, n: int = n) -> np.ndarray:
+            """Samples j (1 … n) of this segment that are stored."""
+            return ((g0 + j) % every == 0) | (j == n)
+
+        def tau_of(j: np.ndarray, step: float = step, n: int = n, d: float = seg.duration):
+            tau = j * step
+            return np.where(j == n, d, tau)
+
         if dmodel is None:
-            if x_eq is None:
-                block = np.repeat(x[None], tau.size, axis=0)
-            else:
-                expo = np.array([kin.integrated_rate(u, float(s), bath) for s in tau])
-                d = np.exp(-expo)[:, None]
-                block = d * x[None] + (1.0 - d) * x_eq[None]
+            for j0 in range(1, n + 1, BLOCK):
+                j = np.arange(j0, min(j0 + BLOCK, n + 1))
+                tau = tau_of(j)
+                if x_eq is None:
+                    block = np.repeat(x[None], tau.size, axis=0)
+                else:
+                    if callable(u) or not plain_rate:
+                        expo = np.array([kin.integrated_rate(u, float(s), bath) for s in tau])
+                    else:
+                        expo = kin.rate(float(u), bath) * tau
+                    d = np.exp(-expo)[:, None]
+                    block = d * x[None] + (1.0 - d) * x_eq[None]
+                sum_error = max(sum_error, float(np.abs(block.sum(axis=1) - 1.0).max()))
+                keep = keep_of(j)
+                m = int(np.count_nonzero(keep))
+                out = slice(stored, stored + m)
+                times[out] = t0 + tau[keep]
+                btimes[out] = b0 + bath_scale * tau[keep]
+                rows[out] = block[keep]
+                us[out], segs[out] = u_val, k
+                stored += m
+                last = block[-1]
         else:
             if x_eq is None:
                 factor: float | Callable[[float], float] = 1.0
@@ -457,30 +538,41 @@ def simulate_redoping(
                     return kin.rate(float(uu(t)), bb) / kin.k_still
             else:
                 factor = kin.rate(u, bath) / kin.k_still
+            j = np.arange(1, n + 1)
+            j = j[keep_of(j)]
+            tau = np.r_[0.0, tau_of(j)]
             run = dmodel.evolve(profile, ions, x_eq, seg.duration, rate_factor=factor, times=tau)
-            block = dmodel.mean(run.profiles)
-            profs.extend(run.profiles[1:])
+            block = dmodel.mean(run.profiles[1:])
+            m = j.size
+            out = slice(stored, stored + m)
+            times[out] = t0 + tau[1:]
+            btimes[out] = b0 + bath_scale * tau[1:]
+            rows[out] = block
+            us[out], segs[out] = u_val, k
+            profs[out] = run.profiles[1:]
+            stored += m
             profile = run.profiles[-1]
+            last = block[-1]
         pieces.append(_Piece(t0, t0 + seg.duration, x.copy(), x_eq, u, bath))
-        u_val = float("nan") if (seg.rinse or callable(u)) else float(u)
-        times.extend(t0 + tau[1:])
-        btimes.extend(b0 + (0.0 if seg.rinse else 1.0) * tau[1:])
-        rows.extend(block[1:])
-        us.extend([u_val] * (tau.size - 1))
-        segs.extend([k] * (tau.size - 1))
-        x = block[-1].copy()
+        x = last.copy()
         t0 += seg.duration
-        b0 += 0.0 if seg.rinse else seg.duration
+        b0 += bath_scale * seg.duration
+        g0 += n
 
+    full_rate = None
+    if every > 1 and dmodel is None:
+        full_rate = {"max_sum_error": sum_error}
     return RedopingResult(
-        time=np.asarray(times),
-        bath_time=np.asarray(btimes),
+        time=times,
+        bath_time=btimes,
         ions=tuple(ions),
-        fractions=np.asarray(rows),
-        exercise=np.asarray(us),
-        segment=np.asarray(segs, dtype=int),
+        fractions=rows,
+        exercise=us,
+        segment=segs,
         model=model,
-        profiles=np.asarray(profs) if profs else None,
+        profiles=profs,
         kinetics=kin,
+        record_every=every,
+        full_rate=full_rate,
         _pieces=tuple(pieces),
     )
