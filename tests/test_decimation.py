@@ -353,3 +353,48 @@ def test_redoping_long_run_holds_memory_bounded_by_max_samples():
     res, peak = peak_bytes(lambda: run(n))
     assert short.record_every == 1 and res.record_every == 16
     assert peak - peak_short < allowed, (peak, peak_short, allowed)
+
+
+# --------------------------------------------------------------------------- command line
+
+HOSTILE = [
+    (["actuator", "step", "--record-every", "0"], 1, ["--record-every", "≥ 1", "0"]),
+    (["actuator", "step", "--record-every", "-3"], 1, ["--record-every", "-3"]),
+    (["actuator", "step", "--record-every", "abc"], 2, ["--record-every"]),
+    # 300 s at 0.1 ms is 3 000 001 samples, every one stored: above 2·10⁶ rows
+    (
+        ["actuator", "step", "--duration", "300", "--dt", "1e-4", "--record-every", "1"],
+        1,
+        ["3,000,001 samples", "max_samples = 2,000,000", "record_every ≥ 2"],
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "needles"), HOSTILE, ids=[" ".join(c[0]) for c in HOSTILE]
+)
+def test_cli_record_every_hostile_is_one_line_and_touches_nothing(tmp_path, args, code, needles):
+    from test_cli_hostile import assert_one_line_error, run_cli, snapshot
+
+    before = snapshot(tmp_path)
+    assert_one_line_error(run_cli(args, tmp_path), code, *needles)
+    assert snapshot(tmp_path) == before
+
+
+def test_cli_actuator_step_record_every_stores_every_kth_and_sums_at_full_rate(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from test_cli_hostile import run_cli
+
+    args = ["actuator", "step", "--duration", "10", "--dt", "1e-4", "--record-every", "100"]
+    proc = run_cli([*args, "--csv", "s.csv", "--json"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    got = json.loads(proc.stdout)
+    table = pd.read_csv(tmp_path / "s.csv")
+    assert len(table) == len(range(0, 100_001, 100))
+    assert table["time_s"].iloc[1] == pytest.approx(0.01, rel=1e-12)
+    full = LinearActuator().step(2.5, duration=10.0, dt=1e-4, record_every=1).summary()
+    for key in ACT_KEYS:
+        assert got[key] == pytest.approx(full[key], rel=1e-12), key
