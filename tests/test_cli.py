@@ -136,14 +136,10 @@ def test_walk_json_names_walk_and_gait_quantities_apart():
     assert isinstance(out["n_steps"], int)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="walker: the gait's electrical energy is measured from a step whose circuit states "
-    "start at rest (they are not in the section state), so it includes a charging transient "
-    "(1.277 J vs the periodic 1.118 J per step on the chapter gait)",
-)
 def test_walk_on_the_gait_averages_the_gaits_electrical_power():
-    # Same second method as above for the electrical power (v·i averaged over the steps).
+    # Same second method as above for the electrical power (v·i averaged over the steps):
+    # the gait's circuit states start on their periodic orbit (Gait.circuit), so neither
+    # side holds a charging transient (it was 1.277 vs 1.118 J per step before).
     r = runner.invoke(app, ["walk", "--from-gait", "--steps", "8", "--json"])
     out = json.loads(r.stdout)
     assert out["electrical_power_w"] == pytest.approx(out["gait_electrical_power_w"], rel=1e-2)

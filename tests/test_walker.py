@@ -349,6 +349,36 @@ def test_chapter_clock_gait_stable(chapter_gait):
     assert g.actuator_work == pytest.approx(g.impact_loss, rel=1e-6)
 
 
+def test_gait_electrical_power_is_the_circuit_steady_state(act, chapter_gait):
+    # Independent reference: the circuit does not see the mechanics, so on the entrained
+    # gait it is driven by the ±2.5 V, 0.44 s square wave alone; its steady-state mean power
+    # is the Fourier series Σ_k odd ½ b_k² Re Y(jkω), b_k = 4A/(πk) (Y the array's
+    # admittance; the direct term De·A² summed exactly since mean v² = A²).
+    g = chapter_gait
+    Y = act.admittance_tf
+    num, den = np.asarray(Y.num[0][0], float), np.asarray(Y.den[0][0], float)
+    amp, period = 2.5, 0.44
+    k = np.arange(1, 200_001, 2)
+    jw = 2j * np.pi * k / period
+    de = num[0] / den[0] if num.size == den.size else 0.0
+    yk = np.polyval(num, jw) / np.polyval(den, jw)
+    p_ref = amp**2 * de + float(np.sum(0.5 * (4 * amp / (np.pi * k)) ** 2 * (yk.real - de)))
+    assert g.step_period * 2 == pytest.approx(period, rel=1e-9)  # entrained: stride = drive
+    assert g.electrical_energy / g.step_period == pytest.approx(p_ref, rel=1e-6)
+    # Second method: a walk on the gait whose circuit starts at rest settles on the same
+    # energy per step (the slow circuit pole −2.9/s decays × 0.53 per 0.22 s step).
+    import dataclasses
+
+    cold = dataclasses.replace(g, circuit=None)
+    e = simulate_walk(WalkerParams.chapter(), act, g.stride_map.drive, x0=cold, n_steps=60)
+    e = e.steps["electrical_energy_j"].to_numpy()
+    assert e[0] > 1.1 * g.electrical_energy  # the charging transient of a cold start
+    assert e[-1] == pytest.approx(g.electrical_energy, rel=1e-9)
+    # and a walk started on the gait is periodic from its first step
+    hot = simulate_walk(WalkerParams.chapter(), act, g.stride_map.drive, x0=g, n_steps=4)
+    np.testing.assert_allclose(hot.steps["electrical_energy_j"], g.electrical_energy, rtol=1e-9)
+
+
 def test_experimental_switched_gait_stable(act):
     g = find_gait(
         WalkerParams.chapter_experimental(), act, StanceAngleSwitch(angle=0.0, amplitude=-2.5)

@@ -14,8 +14,6 @@ from ipmc.cli._common import (
     write_run_json,
 )
 
-CHAPTER_TIMES_MIN = (0.0, 10.0, 30.0, 60.0, 120.0, 180.0)
-
 
 def register(app: typer.Typer) -> None:
     group = typer.Typer(
@@ -43,7 +41,11 @@ def simulate(
     plot: Path | None = typer.Option(None, help="Write a PNG of the fractions here."),
     json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
 ) -> None:
-    """Composition and 2.0 V step peak current of a film in a bath, still or exercised."""
+    """Composition and 2.0 V step peak current of a film in a bath, still or exercised.
+
+    One call of ipmc.doping.redoping_study; the rows are the chapter's measurement times
+    (0, 10, 30, 60, 120, 180 min) within the bath and its end.
+    """
     check_finite_options(
         minutes=minutes,
         exercise=exercise,
@@ -52,43 +54,32 @@ def simulate(
     )
     check_outputs(csv=csv, plot=plot)
     from ipmc._validate import check_positive
-    from ipmc.doping import Segment, simulate_redoping
+    from ipmc.doping import redoping_study
 
     check_positive("minutes", minutes, "min")
-    seg = Segment(
-        duration=60.0 * minutes, bath=bath, concentration=concentration, exercise=exercise
+    study = redoping_study(
+        film,
+        bath,
+        60.0 * minutes,
+        exercise=exercise,
+        model=model,
+        concentration=concentration,
+        voltage=voltage,
     )
-    res = simulate_redoping(film, bath, [seg], model=model)
-    times = sorted({t for t in CHAPTER_TIMES_MIN if t <= minutes} | {float(minutes)})
-    rows = []
-    for m in times:
-        comp = res.composition_at(60.0 * m)
-        row = {"time_min": m}
-        row.update({f"x_{ion}": comp.get(ion, 0.0) for ion in res.ions})
-        row["peak_current_a"] = res.peak_current_at(60.0 * m, voltage, duration=0.01)
-        rows.append(row)
-    params = {
-        "film": film,
-        "bath": bath,
-        "minutes": minutes,
-        "exercise": exercise,
-        "model": model,
-        "concentration_mol_per_m3": concentration,
-        "voltage_v": voltage,
-    }
+    params = study.parameters
 
     def figure():
-        ax = res.plot()
+        ax = study.plot()
         ax.set_title(f"{film} film in a {bath} bath, u = {exercise:g}")
         return ax.figure
 
-    write_outputs("dope simulate", params, csv=csv, table=res.to_pandas, plot=plot, figure=figure)
+    write_outputs("dope simulate", params, csv=csv, table=study.to_pandas, plot=plot, figure=figure)
     if json_out:
-        echo_json({"parameters": params, "rows": rows, "summary": res.summary()})
+        echo_json(study.summary())
         return
-    header = ["time_min", *[f"x_{i}" for i in res.ions], "peak_current_a"]
+    header = ["time_min", *[f"x_{i}" for i in study.result.ions], "peak_current_a"]
     typer.echo("  ".join(f"{h:>14s}" for h in header))
-    for row in rows:
+    for row in study.rows:
         typer.echo("  ".join(f"{row[h]:14.6g}" for h in header))
 
 

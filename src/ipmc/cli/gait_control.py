@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from ipmc.cli._common import echo_json, info, save_plot, use_agg, write_run_json
+from ipmc.cli._common import check_outputs, echo_json, info, write_outputs
 from ipmc.errors import ParameterError
 
 DISTURB_HELP = (
@@ -148,6 +148,7 @@ def gait_control(
 
     if basin < 0 or basin == 1:
         raise ParameterError(f"--basin must be 0 (off) or ≥ 2, got {basin}")
+    check_outputs(csv=csv, plot=plot)
     controllers = [c.strip() for item in controller for c in item.split(",") if c.strip()]
     dist = parse_disturbances(list(disturb))
     study = gait_control_study(
@@ -184,14 +185,14 @@ def gait_control(
         "coupling": coupling,
         "du_max_v": du_max,
     }
-    if csv is not None:
-        csv.parent.mkdir(parents=True, exist_ok=True)
-        study.to_pandas().to_csv(csv, index=False)
-        write_run_json(csv.parent, "gait-control", params)
-    if plot is not None:
-        use_agg()
-        save_plot(study.plot().figure, plot)
-        write_run_json(plot.parent, "gait-control", params)
+    write_outputs(
+        "gait-control",
+        params,
+        csv=csv,
+        table=study.to_pandas,
+        plot=plot,
+        figure=lambda: study.plot().figure,
+    )
     if json_out:
         echo_json(result)
         return

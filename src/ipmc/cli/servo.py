@@ -55,7 +55,11 @@ def servo(
     csv: Path | None = typer.Option(None, help="Write the time series here (.csv)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
-    """Closed-loop position control: LQ servo with observer, saturation at 3 V."""
+    """Closed-loop position control: LQ servo with observer, saturation at 3 V.
+
+    One call of ipmc.servo.servo_study; prints the design's and the run's summary
+    (mean_power_w: electrical power v·i averaged over the whole run; energy_j its integral).
+    """
     check_finite_options(
         duration=duration,
         dt=dt,
@@ -67,20 +71,23 @@ def servo(
     check_reference(reference)
     check_outputs(csv=csv, plot=plot)
     from ipmc.actuator import LinearActuator
-    from ipmc.servo import ServoPlant, UnreachableReferenceWarning, design_lq_servo, simulate_servo
+    from ipmc.servo import UnreachableReferenceWarning, servo_study
 
     act = LinearActuator(ion=ion, n_series=series, allow_extreme=allow_extreme)
-    design = design_lq_servo(act, dt=dt, observer=observer)
-    plant = ServoPlant.from_actuator(
-        act,
-        gain=gain_mismatch,
-        slow_mode_fraction=slow_mode_fraction,
-        slow_mode_time_constant=slow_mode_tau,
-    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UnreachableReferenceWarning)
-        res = simulate_servo(
-            design, plant, reference, duration, noise=noise, seed=seed, anti_windup=anti_windup
+        study = servo_study(
+            act,
+            reference,
+            duration,
+            dt=dt,
+            observer=observer,
+            gain_mismatch=gain_mismatch,
+            slow_mode_fraction=slow_mode_fraction,
+            slow_mode_time_constant=slow_mode_tau,
+            noise=noise,
+            seed=seed,
+            anti_windup=anti_windup,
         )
     for w in caught:
         if issubclass(w.category, UnreachableReferenceWarning):
@@ -101,14 +108,14 @@ def servo(
     }
 
     def figure():
-        ax = res.plot()
+        ax = study.plot()
         ax[0].set_title(f"{ion}, LQ servo, reference {reference}")
         return ax[0].figure
 
     write_outputs(
-        "servo", params, seed=seed, csv=csv, table=res.to_pandas, plot=plot, figure=figure
+        "servo", params, seed=seed, csv=csv, table=study.to_pandas, plot=plot, figure=figure
     )
-    summary = {**design.summary(), **res.summary()}
+    summary = study.summary()
     if json_out:
         echo_json(summary)
     else:

@@ -52,49 +52,6 @@ def parse_drive(spec: str):
     return Passive()
 
 
-#: Keys of the ``--find-gait`` output renamed in 0.2 (old name → new name); the old names
-#: are still printed for one release (see changelog.d/cli.md).
-DEPRECATED_GAIT_KEYS = {
-    "mean_power_w": "electrical_power_w",
-    "impact_loss_j": "gait_impact_loss_j",
-    "actuator_work_j": "gait_actuator_work_j",
-}
-
-
-def walk_summary(res, gait=None) -> dict:
-    """The JSON of ``ipmc walk``: the simulated walk's averages, then the gait's (``gait_*``).
-
-    Walk keys (``speed_m_per_s``, ``electrical_power_w``, ``mechanical_power_w``, …) average
-    over the simulated steps after the first half (the transient is left out); ``gait_*`` keys
-    are exact values of the periodic gait (per step or per step period).
-    """
-    out: dict = dict(res.summary())
-    out["electrical_power_w"] = out["mean_power_w"]
-    if gait is not None:
-        g = gait.summary()
-        out.update(
-            {
-                "gait_speed_m_per_s": g["speed_m_per_s"],
-                "gait_step_period_s": g["step_period_s"],
-                "gait_step_length_m": g["step_length_m"],
-                "gait_electrical_power_w": g["electrical_power_w"],
-                "gait_mechanical_power_w": g["actuator_work_j"] / g["step_period_s"],
-                "gait_impact_loss_j": g["impact_loss_j"],
-                "gait_actuator_work_j": g["actuator_work_j"],
-                "eigenvalues_abs": g["eigenvalues_abs"],
-                "spectral_radius": g["spectral_radius"],
-                "stable": g["stable"],
-                "residual": g["residual"],
-                "u_v": g["u_v"],
-                "state": g["state"],
-                # deprecated names, kept one release
-                "impact_loss_j": g["impact_loss_j"],
-                "actuator_work_j": g["actuator_work_j"],
-            }
-        )
-    return out
-
-
 def walk(
     preset: str = typer.Option("chapter", help="Walker: chapter, chapter-experimental or goswami."),
     slope_deg: float | None = typer.Option(
@@ -111,15 +68,21 @@ def walk(
     parallel: int = typer.Option(4, "--parallel", help="Units in parallel, 1–10⁴."),
     series: int = typer.Option(3, "--series", help="Units in series, 1–10⁴."),
     coupling: str = typer.Option("full", help="Actuator coupling: full or impedance."),
-    steps: int = typer.Option(20, help="Heel strikes to simulate."),
+    steps: int = typer.Option(
+        20,
+        help="Heel strikes to simulate. speed_m_per_s (distance / time), electrical_power_w "
+        "(∫ v·i dt / time) and mechanical_power_w (net actuator work / time) average the "
+        "steps after the first half of them, with or without --find-gait.",
+    ),
     find_gait_: bool = typer.Option(
         False,
         "--find-gait",
-        help="Also find the periodic gait: adds gait_speed_m_per_s, gait_electrical_power_w "
-        "(electrical energy per step / step period, on the exact gait), "
-        "gait_mechanical_power_w (actuator work per step / step period) and the eigenvalues. "
-        "The plain keys speed_m_per_s, electrical_power_w (v·i) and mechanical_power_w "
-        "(actuator work / time) always average the simulated walk over its second half.",
+        help="Also find the periodic gait: adds gait_speed_m_per_s (step length / step "
+        "period), gait_electrical_power_w (electrical energy per step / step period, on the "
+        "exact gait with the actuator circuit settled), gait_mechanical_power_w (actuator "
+        "work per step / step period) and the eigenvalues. The plain keys speed_m_per_s, "
+        "electrical_power_w (v·i) and mechanical_power_w (actuator work / time) always "
+        "average the simulated walk over its second half.",
     ),
     from_gait: bool = typer.Option(
         False, "--from-gait", help="Start the simulation on the gait (implies --find-gait)."
@@ -149,7 +112,12 @@ def walk(
         "(ipmc.doping.simulate_mission); prints the mission summary.",
     ),
 ) -> None:
-    """Simulate the walker (and optionally find its gait)."""
+    """Simulate the walker (and optionally find its gait): one call of ipmc.walker.walk_study.
+
+    Plain keys average the simulated walk over its second half; gait_* keys are the
+    periodic gait's (per step or per step period). Deprecated keys (kept one release) are
+    named under deprecated_keys.
+    """
     check_finite_options(slope_deg=slope_deg)
     check_outputs(csv=csv, plot=plot, animate=animate)
     if mission is not None:
@@ -162,7 +130,7 @@ def walk(
     import dataclasses
 
     from ipmc.actuator import LinearActuator
-    from ipmc.walker import WalkerParams, find_gait, simulate_walk
+    from ipmc.walker import WalkerParams, walk_study
 
     factory = {
         "chapter": WalkerParams.chapter,
@@ -198,10 +166,16 @@ def walk(
         "from_gait": from_gait,
         "allow_extreme": allow_extreme,
     }
-    g = find_gait(params, act, drv, coupling=coupling) if (find_gait_ or from_gait) else None
-    res = simulate_walk(
-        params, act, drv, x0=g if from_gait else None, n_steps=steps, coupling=coupling
+    study = walk_study(
+        params,
+        act,
+        drv,
+        n_steps=steps,
+        coupling=coupling,
+        find_gait=find_gait_,
+        from_gait=from_gait,
     )
+    res = study.walk
 
     def figure():
         return res.plot()[0].figure
@@ -222,7 +196,7 @@ def walk(
         animate=animate,
         animation=animation,
     )
-    out = walk_summary(res, g)
+    out = study.summary()
     if json_out:
         echo_json(out)
     else:

@@ -6,7 +6,9 @@
 * Schedules: :class:`Segment`, :func:`bath`, :func:`rinse`, :func:`chapter_protocol`,
   :class:`ExerciseDrive` (``Drive``: deprecated alias), :func:`exercise_intensity`.
 * :func:`simulate_redoping` → :class:`RedopingResult` (compositions over time,
-  ``actuator_at(t)``, ``ion_model_at(t)``, ``peak_current_at(t)``).
+  ``actuator_at(t)``, ``ion_model_at(t)``, ``peak_current_at(t)``);
+  :func:`redoping_study` → :class:`RedopingStudy`: one bath and the peak currents at the
+  chapter's measurement times (what ``ipmc dope simulate`` prints).
 * Partial doping of distributed actuators (Fig. 8.22b): :func:`partial_doping`,
   :func:`simulate_partial_swimmer`, :func:`simulate_doped_walker`.
 * Doping planner: :func:`plan_doping`, :class:`Mission`, :class:`Phase`; tables from the
@@ -56,6 +58,7 @@ from ipmc.doping.simulate import (
     peak_current,
     simulate_redoping,
 )
+from ipmc.doping.study import CHAPTER_TIMES_MIN, RedopingStudy, redoping_study
 
 __all__ = [
     "ActuatorDoping",
@@ -71,6 +74,7 @@ __all__ = [
     "plan_doping",
     "simulate_doped_walker",
     "simulate_partial_swimmer",
+    "CHAPTER_TIMES_MIN",
     "DEFAULT_D_NA",
     "DEFAULT_EXERCISE_GAIN",
     "DEFAULT_K_STILL",
@@ -82,11 +86,13 @@ __all__ = [
     "ExchangeKinetics",
     "InterdiffusionModel",
     "RedopingResult",
+    "RedopingStudy",
     "Segment",
     "bath",
     "chapter_protocol",
     "exercise_intensity",
     "peak_current",
+    "redoping_study",
     "rinse",
     "simulate_redoping",
 ]

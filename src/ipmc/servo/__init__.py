@@ -10,6 +10,8 @@
 * :func:`simulate_servo` → :class:`ServoResult`: the discrete controller against a continuous
   plant (:class:`ServoPlant`: gain mismatch, unmodelled slow mode, static map), saturation at
   the electrolysis limit with anti-windup, references (:class:`Reference`), seeded noise.
+* :func:`servo_study` → :class:`ServoStudy`: design, perturbed plant and run in one call
+  (what ``ipmc servo`` prints).
 
 Examples
 --------
@@ -25,6 +27,7 @@ from ipmc.servo.design import ServoDesign, design_lq_servo
 from ipmc.servo.plant import ServoPlant
 from ipmc.servo.reference import Reference
 from ipmc.servo.simulate import ServoResult, UnreachableReferenceWarning, simulate_servo
+from ipmc.servo.study import ServoStudy, servo_study
 
 __all__ = [
     "Compensation",
@@ -32,9 +35,11 @@ __all__ = [
     "ServoDesign",
     "ServoPlant",
     "ServoResult",
+    "ServoStudy",
     "StaticMap",
     "StaticNonlinearity",
     "UnreachableReferenceWarning",
     "design_lq_servo",
+    "servo_study",
     "simulate_servo",
 ]

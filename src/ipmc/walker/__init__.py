@@ -5,6 +5,8 @@
 * Drives: :class:`SquareWave` (clock), :class:`StanceAngleSwitch` (state-switched),
   :class:`Passive`, or a callable ``(t, state) -> V``.
 * :func:`simulate_walk` → :class:`WalkResult` (time series, per-step table, falls, summary).
+* :func:`walk_study` → :class:`WalkStudy`: a walk and (optionally) its gait, the quantities of
+  each named apart (what ``ipmc walk`` prints).
 * :class:`StrideMap` — the post-impact return map; :func:`find_gait` → :class:`Gait`.
 * :func:`entrainment_map` — period × amplitude map of stable gaits.
 * :func:`doping_effect` → :class:`DopingEffect` — does the counterion change the walker?
@@ -29,6 +31,7 @@ from ipmc.walker.gait import Gait, find_gait, jacobian
 from ipmc.walker.map import CHAPTER_SLICE, StrideMap
 from ipmc.walker.params import WalkerParams
 from ipmc.walker.simulate import WalkResult, default_x0, simulate_walk
+from ipmc.walker.study import WalkStudy, walk_study
 
 __all__ = [
     "CHAPTER_SLICE",
@@ -41,6 +44,7 @@ __all__ = [
     "StanceAngleSwitch",
     "StrideMap",
     "WalkResult",
+    "WalkStudy",
     "WalkerDesign",
     "WalkerParams",
     "build_coupling",
@@ -50,4 +54,5 @@ __all__ = [
     "find_gait",
     "jacobian",
     "simulate_walk",
+    "walk_study",
 ]

@@ -335,7 +335,10 @@ def initial_state(model: Model, x0: object) -> tuple[np.ndarray, float]:
     if hasattr(x0, "stride_map") and hasattr(x0, "state"):
         # a Gait: start on its section state
         smap = x0.stride_map
-        s_full, t0 = smap.kernel_state(np.asarray(x0.state, float))
+        circuit = getattr(x0, "circuit", None)
+        if circuit is not None and np.size(circuit) != model.coupling.n - model.coupling.n_force:
+            circuit = None  # a gait of another actuator model: its circuit starts at rest
+        s_full, t0 = smap.kernel_state(np.asarray(x0.state, float), circuit)
         s[: s_full.size] = s_full
         return s, t0
     x = as_1d("x0", x0)
@@ -362,12 +365,12 @@ def _rest_filter(model: Model, s: np.ndarray) -> None:
 
 
 DEFAULT_MAX_SAMPLES = 1_000_000
-"""Default bound on the rows of a recorded time series (12 columns of 8 bytes: 96 MB)."""
+"""Default bound on the rows of a recorded time series (11 columns of 8 bytes: 88 MB)."""
 
 MAX_STORAGE_BYTES = 512 * 2**20
 """Largest kernel storage (time series + per-step table) a run may ask for [bytes]."""
 
-N_REC_COLS = 12  # columns of the kernel's time-series buffer (dynamics.walk_kernel)
+N_REC_COLS = dyn.N_REC_COLS  # columns of the kernel's time-series buffer (dyn.REC_COLS)
 
 
 def samples_needed(model: Model, t0: float, n_steps: int, max_time: float) -> int:

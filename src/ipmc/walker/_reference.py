@@ -357,7 +357,6 @@ def simulate_reference(
                         _tau(yy, vv, model),
                         p[dyn.RH] * (yy[0] - yy[1]),
                         plain_normal_force(yy, d[2], d[3], p),
-                        k,
                     ]
                 )
         if not np.all(np.isfinite(sol.y[:4, -1])):
@@ -426,7 +425,7 @@ def simulate_reference(
         t_start = t
         th1_start = s[0]
         e0, w0 = s[4 + na], s[5 + na]
-    rec = np.array(rows) if rows else np.zeros((0, 12))
+    rec = np.array(rows) if rows else np.zeros((0, dyn.N_REC_COLS))
     out = (status, t, s, sigma, k, table, rec, len(rec), crossed)
     if return_raw:
         return out

@@ -81,6 +81,22 @@ STEP_COLS = (
 )
 N_STEP_COLS = len(STEP_COLS)
 
+# time-series record columns (one row per recorded integrator step; ``_model.result_from_kernel``)
+REC_COLS = (
+    "time_s",
+    "stance_angle_rad",
+    "swing_angle_rad",
+    "stance_rate_rad_per_s",
+    "swing_rate_rad_per_s",
+    "stance_sign",
+    "voltage_v",
+    "current_a",
+    "hip_torque_n_m",
+    "actuator_displacement_m",  # stance/swing frame (times the stance sign: physical)
+    "normal_force_n",
+)
+N_REC_COLS = len(REC_COLS)
+
 
 @njit(cache=True, error_model="numpy", inline="always")
 def mass_matrix(th1, th2, mech):
@@ -470,7 +486,7 @@ def walk_kernel(
     s_new = np.zeros(ns)
     s_ev = np.zeros(ns)
     table = np.zeros((max(n_steps, 1), N_STEP_COLS))
-    ncol = 12
+    ncol = N_REC_COLS
     rec = np.zeros((rec_max if record else 1, ncol))
     n_rec = 0
     every = rec_every if rec_every > 0 else 1
@@ -524,7 +540,6 @@ def walk_kernel(
             rec[n_rec, 8] = hip_torque(s, v, mech, Cf)
             rec[n_rec, 9] = mech[RH] * (s[0] - s[1])
             rec[n_rec, 10] = nf
-            rec[n_rec, 11] = k
             n_rec += 1
         n_iter += 1
         if nf < 0.0:

@@ -59,8 +59,12 @@ class Gait:
         Final ‖P(q) − q‖∞ (scaled components).
     u : float
         Input [V] the gait was found for.
-    impact_loss, actuator_work, electrical_energy : float
+    impact_loss, actuator_work : float
         Per step [J].
+    electrical_energy : float
+        Electrical energy ∫ v·i dt per step [J] on the settled gait: the actuator's circuit
+        states (not part of the section state) start on their own periodic orbit
+        (:meth:`StrideMap.periodic_circuit`), so no charging transient is included.
     iterations : int
         Newton iterations the fixed-point search took.
     stride_map : StrideMap
@@ -69,6 +73,9 @@ class Gait:
         Full result of the fixed-point search (convergence details); None if not kept.
     linearization : ipmc.poincare.Linearization or None
         Checked central-difference Jacobians Φ, Γ at the gait (Eq. 8.3); None if not kept.
+    circuit : ndarray or None
+        The actuator's circuit states at the section on the settled gait (σ frame); a walk
+        started on the gait (``simulate_walk(x0=gait)``) starts them there. None: at rest.
     """
 
     state: np.ndarray
@@ -88,6 +95,7 @@ class Gait:
     stride_map: StrideMap = field(repr=False)
     fixed: pc.FixedPoint | None = field(default=None, repr=False)
     linearization: pc.Linearization | None = field(default=None, repr=False)
+    circuit: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def spectral_radius(self) -> float:
@@ -95,7 +103,12 @@ class Gait:
         return float(np.max(np.abs(self.eigenvalues)))
 
     def summary(self) -> dict[str, object]:
-        """Scalars and lists (JSON-friendly) of the gait."""
+        """Scalars and lists (JSON-friendly) of the gait.
+
+        Powers are per step period on the exact (settled) gait: ``electrical_power_w`` =
+        electrical energy ∫ v·i dt per step / step period, ``mechanical_power_w`` = net
+        actuator work per step / step period; ``impact_loss_j``, ``actuator_work_j`` per step.
+        """
         return {
             "step_period_s": self.step_period,
             "step_length_m": self.step_length,
@@ -108,6 +121,7 @@ class Gait:
             "impact_loss_j": self.impact_loss,
             "actuator_work_j": self.actuator_work,
             "electrical_power_w": self.electrical_energy / self.step_period,
+            "mechanical_power_w": self.actuator_work / self.step_period,
             "state": dict(zip(self.state_names, (float(x) for x in self.state), strict=True)),
         }
 
@@ -407,7 +421,8 @@ def find_gait(
     eig = np.linalg.eigvals(J)
     res = fixed.residual
     it = fixed.iterations
-    info = smap.step_info(q, u_arg)
+    circuit = smap.periodic_circuit(q, u_arg)
+    info = smap.step_info(q, u_arg, circuit=circuit)
     n = smap.steps
     period = info["duration_s"] / n
     length = info["length_m"] / n
@@ -429,4 +444,5 @@ def find_gait(
         stride_map=smap,
         fixed=fixed,
         linearization=lin,
+        circuit=circuit,
     )

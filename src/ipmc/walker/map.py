@@ -180,8 +180,20 @@ class StrideMap:
     def dim(self) -> int:
         return len(self.state_names)
 
-    def kernel_state(self, q: np.ndarray) -> tuple[np.ndarray, float]:
-        """Kernel state vector and start time for the section state ``q``."""
+    @property
+    def n_circuit(self) -> int:
+        """Number of electrical-circuit states of the actuator (not in the section state)."""
+        cp = self.model.coupling
+        return int(cp.n - cp.n_force)
+
+    def kernel_state(
+        self, q: np.ndarray, circuit: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float]:
+        """Kernel state vector and start time for the section state ``q``.
+
+        ``circuit``: the actuator's electrical-circuit states (σ frame, :attr:`n_circuit`
+        values) at the section; default at rest (zeros).
+        """
         q = np.asarray(q, float)
         m = self.model
         cp = m.coupling
@@ -192,6 +204,14 @@ class StrideMap:
         s[2] = q[1]
         s[3] = q[2]
         s[4 : 4 + cp.n_force] = q[self._n_mech :]
+        if circuit is not None:
+            c = np.asarray(circuit, dtype=float).reshape(-1)
+            if c.size != self.n_circuit or not np.all(np.isfinite(c)):
+                raise ParameterError(
+                    f"circuit must be {self.n_circuit} finite values (the actuator's circuit "
+                    f"states), got {c.size}: {c.tolist()}"
+                )
+            s[4 + cp.n_force : 4 + cp.n] = c
         t0 = 0.0
         if self.clock:
             T = m.dp[0]
@@ -232,7 +252,7 @@ class StrideMap:
         s, t, sigma = out
         return self.section_state(s, t, sigma)
 
-    def _run(self, q, u, full: bool = False):
+    def _run(self, q, u, full: bool = False, circuit: np.ndarray | None = None):
         q = as_1d("q", q)
         if q.size != self.dim:
             raise ParameterError(
@@ -262,7 +282,7 @@ class StrideMap:
             u = self.nominal_u if u is None else check_finite("u", u, "V")
         if abs(u) > 3.0 + 1e-12:
             raise ParameterError(f"u = {u:g} V is beyond the electrolysis limit ±3 V (§8.2.2.2)")
-        s0, t0 = self.kernel_state(q)
+        s0, t0 = self.kernel_state(q, circuit)
         amps = np.full(self.steps, u)
         tmax = t0 + self.steps * m.mech[dyn.TMAX] * 1.01
         status, t, s, sigma, k, *_ = run_kernel(m, s0, t0, self.steps, tmax, amps=amps)
@@ -381,13 +401,45 @@ class StrideMap:
         fell[ok] = ~done
         return out, fell
 
-    def step_info(self, q: object, u: float | None = None) -> dict | None:
-        """Like :meth:`step`, plus the step's duration [s], length [m] and energies [J]."""
-        out = self._run(q, u, full=True)
+    def step_info(
+        self, q: object, u: float | None = None, *, circuit: object = None
+    ) -> dict | None:
+        """Like :meth:`step`, plus the map iteration's duration [s], length [m] and energies [J].
+
+        Parameters
+        ----------
+        q : array_like, shape (dim,)
+            Section state (see ``state_names``).
+        u : float or array, optional
+            Input of the iteration (as for :meth:`step`).
+        circuit : array_like or "periodic", optional
+            The actuator's electrical-circuit states at the section (σ frame,
+            :attr:`n_circuit` values). Default None: at rest, so that a charging transient
+            enters ``electrical_energy_j``; ``"periodic"``: the states of the periodic orbit
+            through ``q`` (:meth:`periodic_circuit`), as on a settled gait.
+
+        Returns
+        -------
+        dict or None
+            ``state``, ``duration_s``, ``length_m``, ``impact_loss_j``, ``actuator_work_j``,
+            ``electrical_energy_j`` (sums over the iteration's ``steps`` steps) and
+            ``circuit`` (the circuit states at the next section); None on a fall.
+        """
+        if isinstance(circuit, str):
+            if circuit != "periodic":
+                raise ParameterError(
+                    f"circuit must be None, 'periodic' or {self.n_circuit} values, got {circuit!r}"
+                )
+            circuit = self.periodic_circuit(q, u)
+            if circuit is None:
+                return None
+        out = self._run(q, u, full=True, circuit=circuit)
         if out is None:
             return None
         s, t, sigma, t0, k, table = out
+        cp = self.model.coupling
         return {
+            "circuit": s[4 + cp.n_force : 4 + cp.n].copy(),
             "state": self.section_state(s, t, sigma),
             "duration_s": float(t - t0),
             "length_m": float(table[:k, 3].sum()),
@@ -395,6 +447,59 @@ class StrideMap:
             "actuator_work_j": float(table[:k, 10].sum()),
             "electrical_energy_j": float(table[:k, 11].sum()),
         }
+
+    def periodic_circuit(self, q: object, u: float | None = None) -> np.ndarray | None:
+        """Circuit states at the section on the periodic orbit through ``q``; None on a fall.
+
+        The actuator's electrical circuit ``ẋ_c = A_c x_c + B_c v`` does not act on the
+        mechanics (docs/walker.md §3), so it is not part of the section state; over one map
+        iteration from ``q`` its end state is an affine function ``F(x_c) = M x_c + c`` of its
+        start state (the voltage history is fixed by ``q`` and ``u``; the fixed-step RK4 of
+        a linear system is linear). On a gait (``q`` a fixed point) the circuit settles on
+        the fixed point ``x_c* = (I − M)⁻¹ c``, found here from ``1 + n_circuit`` map
+        iterations (exact up to rounding; ``|eig M| < 1`` because the circuit is stable).
+
+        Parameters
+        ----------
+        q : array_like, shape (dim,)
+            Section state (a gait's, for the result to mean a settled circuit).
+        u : float or array, optional
+            Input of the iteration (as for :meth:`step`).
+
+        Returns
+        -------
+        ndarray, shape (n_circuit,) or None
+            Circuit states (σ frame; balanced realisation of the admittance).
+
+        Examples
+        --------
+        >>> from ipmc.actuator import LinearActuator
+        >>> from ipmc.walker import WalkerParams, SquareWave, find_gait
+        >>> g = find_gait(WalkerParams.chapter(), LinearActuator(n_parallel=4, n_series=3),
+        ...               SquareWave(period=0.44, amplitude=2.5))
+        >>> xc = g.stride_map.periodic_circuit(g.state)
+        >>> bool(np.allclose(g.stride_map.step_info(g.state, circuit=xc)["circuit"], xc))
+        True
+        """
+        n = self.n_circuit
+        if n == 0:
+            return np.zeros(0)
+        cp = self.model.coupling
+        sl = slice(4 + cp.n_force, 4 + cp.n)
+        out = self._run(q, u)
+        if out is None:
+            return None
+        c = out[0][sl].copy()
+        h = max(float(np.max(np.abs(c))), 1e-9)
+        M = np.empty((n, n))
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = h
+            out = self._run(q, u, circuit=e)
+            if out is None:
+                return None
+            M[:, j] = (out[0][sl] - c) / h
+        return np.linalg.solve(np.eye(n) - M, c)
 
     def residual(self, q: np.ndarray, q_next: np.ndarray) -> np.ndarray:
         """q_next − q, with the drive phase difference wrapped into [−½, ½)."""

@@ -84,7 +84,7 @@ def simulate_walk(
         could exceed ``max_samples`` rows is refused up front (ParameterError with the
         numbers).
     max_samples : int
-        Largest number of time-series rows kept (default 10⁶: 96 MB). A walk whose storage
+        Largest number of time-series rows kept (default 10⁶: 88 MB). A walk whose storage
         (series + per-step table) would exceed 512 MiB is refused up front.
 
     Returns
