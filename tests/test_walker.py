@@ -386,6 +386,13 @@ def test_experimental_switched_gait_stable(act):
     assert g.stable and np.all(np.abs(g.eigenvalues) < 1.0)
     assert g.actuator_work == pytest.approx(g.impact_loss, rel=1e-6)
     assert 0.4 < 2 * g.step_period < 0.6
+    # the gait's electrical energy per step is the settled one (second method: a walk on
+    # the gait whose circuit starts at rest, after its transient has decayed)
+    import dataclasses
+
+    cold = dataclasses.replace(g, circuit=None)
+    r = simulate_walk(g.stride_map.params, act, g.stride_map.drive, x0=cold, n_steps=60)
+    assert r.steps["electrical_energy_j"].iloc[-1] == pytest.approx(g.electrical_energy, rel=1e-8)
 
 
 def test_full_and_impedance_agree(act):
@@ -520,6 +527,8 @@ def test_stride_map_is_step_map_squared(act, chapter_gait):
     g2 = find_gait(WalkerParams.chapter(), act, SquareWave(period=0.44, amplitude=2.5), steps=2)
     assert g2.spectral_radius == pytest.approx(chapter_gait.spectral_radius**2, rel=1e-5)
     assert g2.step_length == pytest.approx(chapter_gait.step_length, rel=1e-7)
+    # the settled circuit does not depend on how the orbit is cut: same energy per step
+    assert g2.electrical_energy == pytest.approx(chapter_gait.electrical_energy, rel=1e-7)
     # asymmetric drives need the stride map
     with pytest.raises(ParameterError, match="steps=2"):
         StrideMap(
