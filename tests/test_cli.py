@@ -142,4 +142,4 @@ def test_walk_on_the_gait_averages_the_gaits_electrical_power():
     # side holds a charging transient (it was 1.277 vs 1.118 J per step before).
     r = runner.invoke(app, ["walk", "--from-gait", "--steps", "8", "--json"])
     out = json.loads(r.stdout)
-    assert out["electrical_power_w"] == pytest.approx(out["gait_electrical_power_w"], rel=1e-2)
+    assert out["electrical_power_w"] == pytest.approx(out["gait_electrical_power_w"], rel=1e-4)
