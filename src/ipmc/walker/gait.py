@@ -344,7 +344,10 @@ def find_gait(
     The fixed point is solved by :func:`ipmc.poincare.fixed_point` with the walker's settings
     (scaled residual, forward differences, trust radius 0.1, steps accepted while the residual
     grows less than 4×) and linearised by :func:`ipmc.poincare.linearize`: the walker has no
-    solver of its own.
+    solver of its own. The energies per step are measured over one map iteration from the
+    fixed point with the actuator's circuit states on their periodic orbit
+    (:meth:`StrideMap.periodic_circuit`, kept as ``Gait.circuit``), so the electrical energy
+    is the settled gait's, without the charging transient of a circuit at rest.
 
     Raises
     ------

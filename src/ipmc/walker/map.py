@@ -15,7 +15,8 @@ Section Σ: the instant just after a heel strike. Section state (``StrideMap.sta
 The chapter's 3×3 Φ uses the first three components only; the actuator states are included
 because without them the map is not a function of the state (the force at the next step
 depends on them); ``CHAPTER_SLICE`` selects the chapter's part. The electrical states do not
-act on the mechanics and are left out.
+act on the mechanics and are left out; :meth:`StrideMap.periodic_circuit` gives their
+settled values on a gait (for its electrical energy per step).
 
 ``steps`` = 1 (default for half-wave symmetric drives): one step, legs relabelled
 (stance ↔ swing), σ-frame states and the phase shifted by half a cycle. ``steps = 2`` (needed
