@@ -91,6 +91,14 @@ def finite(name: str, *, allow_inf: bool = False) -> Callable[[float | None], fl
     return check
 
 
+def check_record_every(record_every: int | None) -> None:
+    """``--record-every`` must be None (automatic decimation) or an integer ≥ 1."""
+    if record_every is not None and record_every < 1:
+        from ipmc.errors import ParameterError
+
+        raise ParameterError(f"--record-every must be an integer ≥ 1, got {record_every}")
+
+
 def check_finite_options(**values: float | None) -> None:
     """Raise :class:`ParameterError` if any of ``values`` is NaN or ±inf (name = keyword)."""
     for name, value in values.items():

@@ -9,6 +9,7 @@ import typer
 from ipmc.cli._common import (
     check_finite_options,
     check_outputs,
+    check_record_every,
     echo_json,
     echo_summary,
     write_outputs,
@@ -50,10 +51,7 @@ def step(
     """Step response: displacement, force and current for a voltage step."""
     check_finite_options(voltage=voltage, load=load, duration=duration, dt=dt)
     check_outputs(csv=csv, plot=plot)
-    if record_every is not None and record_every < 1:
-        from ipmc.errors import ParameterError
-
-        raise ParameterError(f"--record-every must be an integer ≥ 1, got {record_every}")
+    check_record_every(record_every)
     from ipmc.actuator import LinearActuator
 
     act = LinearActuator(ion=ion, n_parallel=parallel, n_series=series, allow_extreme=allow_extreme)

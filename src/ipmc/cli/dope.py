@@ -9,6 +9,7 @@ import typer
 from ipmc.cli._common import (
     check_finite_options,
     check_outputs,
+    check_record_every,
     echo_json,
     write_outputs,
     write_run_json,
@@ -37,6 +38,12 @@ def simulate(
         None, "--concentration-mol-per-m3", help="Bath concentration [mol/m³] (default 500)."
     ),
     voltage: float = typer.Option(2.0, help="Measurement step voltage [V] (§8.6.1: 2.0 V)."),
+    record_every: int | None = typer.Option(
+        None,
+        "--record-every",
+        help="Keep every N-th composition sample (N ≥ 1; the bath's end always kept; default: "
+        "every sample up to 2·10⁶ rows, then every 2nd, 4th, …).",
+    ),
     csv: Path | None = typer.Option(None, help="Write the composition history here (CSV)."),
     plot: Path | None = typer.Option(None, help="Write a PNG of the fractions here."),
     json_out: bool = typer.Option(False, "--json", help="Print the results as JSON."),
@@ -52,6 +59,7 @@ def simulate(
         concentration_mol_per_m3=concentration,
         voltage=voltage,
     )
+    check_record_every(record_every)
     check_outputs(csv=csv, plot=plot)
     from ipmc._validate import check_positive
     from ipmc.doping import redoping_study
@@ -65,6 +73,7 @@ def simulate(
         model=model,
         concentration=concentration,
         voltage=voltage,
+        record_every=record_every,
     )
     params = study.parameters
 

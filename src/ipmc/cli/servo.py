@@ -10,6 +10,7 @@ import typer
 from ipmc.cli._common import (
     check_finite_options,
     check_outputs,
+    check_record_every,
     echo_json,
     echo_summary,
     info,
@@ -48,6 +49,13 @@ def servo(
     ),
     seed: int = typer.Option(0, help="Seed of the measurement noise."),
     anti_windup: bool = typer.Option(True, help="Conditional integration while saturated."),
+    record_every: int | None = typer.Option(
+        None,
+        "--record-every",
+        help="Keep every N-th controller sample of the time series (N ≥ 1; default: every "
+        "sample up to 2·10⁶ rows, then every 2nd, 4th, …). The summary is computed at the "
+        "full rate.",
+    ),
     allow_extreme: bool = typer.Option(
         False, "--allow-extreme", help="Accept more than 10⁴ units in series."
     ),
@@ -69,6 +77,7 @@ def servo(
         noise_m=noise,
     )
     check_reference(reference)
+    check_record_every(record_every)
     check_outputs(csv=csv, plot=plot)
     from ipmc.actuator import LinearActuator
     from ipmc.servo import UnreachableReferenceWarning, servo_study
@@ -88,6 +97,7 @@ def servo(
             noise=noise,
             seed=seed,
             anti_windup=anti_windup,
+            record_every=record_every,
         )
     for w in caught:
         if issubclass(w.category, UnreachableReferenceWarning):
@@ -104,6 +114,7 @@ def servo(
         "slow_mode_tau_s": slow_mode_tau,
         "noise_m": noise,
         "anti_windup": anti_windup,
+        "record_every": study.result.record_every,
         "allow_extreme": allow_extreme,
     }
 

@@ -86,6 +86,7 @@ def redoping_study(
     concentration: float | None = None,
     voltage: float = MEASUREMENT_VOLTAGE,
     times_min: Sequence[float] = CHAPTER_TIMES_MIN,
+    record_every: int | None = None,
 ) -> RedopingStudy:
     """A film in one bath for ``duration``, and its step peak current at the chapter's times.
 
@@ -108,6 +109,9 @@ def redoping_study(
     times_min : sequence of float
         Measurement times [min]; those within the bath are kept and the bath's end is
         always added.
+    record_every : int, optional
+        Keep every ``record_every``-th composition sample (see
+        :func:`~ipmc.doping.simulate_redoping`; the bath's end is always kept).
 
     Returns
     -------
@@ -128,7 +132,7 @@ def redoping_study(
     if any(not t >= 0.0 for t in wanted):
         raise ParameterError(f"times_min must be ≥ 0 min, got {wanted}")
     seg = Segment(duration=duration, bath=bath, concentration=concentration, exercise=exercise)
-    res = simulate_redoping(film, bath, [seg], model=model)
+    res = simulate_redoping(film, bath, [seg], model=model, record_every=record_every)
     times = sorted({t for t in wanted if t <= minutes} | {minutes})
     rows = []
     for m in times:
@@ -145,5 +149,6 @@ def redoping_study(
         "model": model,
         "concentration_mol_per_m3": concentration,
         "voltage_v": voltage,
+        "record_every": res.record_every,
     }
     return RedopingStudy(result=res, rows=tuple(rows), parameters=params)

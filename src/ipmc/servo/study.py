@@ -73,6 +73,7 @@ def servo_study(
     noise: float = 0.0,
     seed: int | None = 0,
     anti_windup: bool = True,
+    record_every: int | None = None,
 ) -> ServoStudy:
     """Design the LQ servo for ``actuator`` and run it against a perturbed copy of it.
 
@@ -101,6 +102,10 @@ def servo_study(
         Seed of the measurement noise.
     anti_windup : bool
         Conditional integration while saturated.
+    record_every : int, optional
+        Keep every ``record_every``-th controller sample of the time series (see
+        :func:`~ipmc.servo.simulate_servo`; default None: every sample up to its
+        ``max_samples``, then every 2nd, 4th, …).
 
     Returns
     -------
@@ -126,6 +131,13 @@ def servo_study(
         slow_mode_time_constant=slow_mode_time_constant,
     )
     result = simulate_servo(
-        design, plant, reference, duration, noise=noise, seed=seed, anti_windup=anti_windup
+        design,
+        plant,
+        reference,
+        duration,
+        noise=noise,
+        seed=seed,
+        anti_windup=anti_windup,
+        record_every=record_every,
     )
     return ServoStudy(design=design, plant=plant, result=result)
