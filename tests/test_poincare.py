@@ -14,6 +14,7 @@ import scipy.linalg
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from ipmc import poincare as pc
 from ipmc.errors import ConvergenceError, DataError, ParameterError
 from ipmc.poincare import (
     LinearFeedback,
@@ -424,3 +425,52 @@ def test_simulate_components_measure_only_those():
     assert np.allclose(tr.dq_norm, 0.5 ** np.arange(6))
     with pytest.raises(ParameterError, match="components"):
         simulate(m, OpenLoop(0.0), [1.0, 1.0], 5, components=[2])
+
+
+# -- batch inputs (Controller.many) ---------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.integers(1, 6),
+    m=st.integers(1, 2),
+)
+def test_linear_feedback_many_equals_row_by_row(seed, n, m):
+    # second method: __call__ on each row (saturation included)
+    rng = np.random.default_rng(seed)
+    dim = 3
+    K = rng.normal(size=(m, dim))
+    c = pc.LinearFeedback(
+        K=K, q_star=rng.normal(size=dim), u_star=rng.normal(size=m), u_min=-0.5, u_max=0.7
+    )
+    Q = rng.normal(size=(n, dim))
+    rows = np.array([c(q, 0) for q in Q])
+    np.testing.assert_array_equal(c.many(Q, 0), rows)
+    assert np.all(c.many(Q, 0) <= 0.7) and np.all(c.many(Q, 0) >= -0.5)
+    np.testing.assert_array_equal(pc.OpenLoop(c.u_star).many(Q, 0), np.tile(c.u_star, (n, 1)))
+
+
+class _RowOnly:
+    """The same controller without ``many``: the basin's row-by-row path."""
+
+    def __init__(self, c):
+        self.c = c
+
+    def __call__(self, q, k):
+        return self.c(q, k)
+
+
+def test_basin_with_batch_inputs_equals_row_by_row():
+    # a saturating LQR on an unstable linear map with falls: the batch path (many) and the
+    # row-by-row path give the same table point for point
+    m = pc.LinearReturnMap(np.diag([1.3, 0.6]), np.array([[1.0], [0.2]]), fall_radius=1.5)
+    K, _, _ = pc.dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    c = pc.LinearFeedback(K=K, q_star=[0.0, 0.0], u_star=0.0, u_min=-0.3, u_max=0.3)
+    kw = dict(q_star=[0.0, 0.0], half_width=(1.4, 1.4), n_steps=60)
+    a = pc.basin(m, c, (0, 1), (9, 7), **kw)
+    b = pc.basin(m, _RowOnly(c), (0, 1), (9, 7), **kw)
+    for f in ("converged", "fell", "steps"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    # the saturation matters here: some starts converge, some fall
+    assert 0 < a.converged.sum() < a.converged.size and a.fell.any()

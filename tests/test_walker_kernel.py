@@ -226,7 +226,7 @@ def test_a_wrong_kernel_impact_is_caught_by_the_reference(monkeypatch):
 
 def test_a_wrong_kernel_contact_force_is_caught_by_the_reference(act, monkeypatch):
     m = _models(act)[2]
-    wrong = _mutant(dyn.normal_force, "fx * math.sin(gam) + fy", "-fx * math.sin(gam) + fy")
+    wrong = _mutant(dyn.normal_force, "fx * sg + fy", "-fx * sg + fy")
     rng = np.random.default_rng(22)
     worst = 0.0
     for th1, th2, w1, w2, a1, a2 in _random_states(rng, m.params):

@@ -100,7 +100,12 @@ class ReturnMap(Protocol):
 
 
 class Controller(Protocol):
-    """A per-step controller: the control parameter for step ``k`` from the section state ``q``."""
+    """A per-step controller: the control parameter for step ``k`` from the section state ``q``.
+
+    A controller MAY also provide ``many(Q, k) -> (n, m) array``, the inputs for every row
+    of ``Q`` (n, dim) at once, equal row for row to ``__call__``; basins then call it once
+    per step for a whole batch of starts instead of once per start.
+    """
 
     def __call__(self, q: np.ndarray, k: int) -> np.ndarray: ...
 
@@ -964,6 +969,17 @@ class OpenLoop:
     def __call__(self, q: np.ndarray, k: int) -> np.ndarray:
         return _u_vec(self.u_star).copy()
 
+    def many(self, Q: np.ndarray, k: int) -> np.ndarray:
+        """u* for every row of ``Q`` (n, dim): shape (n, m).
+
+        Examples
+        --------
+        >>> OpenLoop(2.5).many(np.zeros((2, 3)), 0)
+        array([[2.5],
+               [2.5]])
+        """
+        return np.tile(_u_vec(self.u_star), (np.shape(Q)[0], 1))
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class LinearFeedback:
@@ -1011,10 +1027,28 @@ class LinearFeedback:
         object.__setattr__(self, "u_star", u)
 
     def __call__(self, q: np.ndarray, k: int) -> np.ndarray:
-        u = self.u_star - self.K @ (np.asarray(q, dtype=float) - self.q_star)
+        return self.many(np.asarray(q, dtype=float)[None, :], k)[0]
+
+    def many(self, Q: np.ndarray, k: int) -> np.ndarray:
+        """The feedback for every row of ``Q`` (n, n_state): shape (n, m), row for row
+        equal to :meth:`__call__`.
+
+        Examples
+        --------
+        >>> c = LinearFeedback(K=[[10.0, 0.0]], q_star=[0.0, 0.0], u_star=2.5, u_max=3.0)
+        >>> c.many(np.array([[0.01, 0.0], [-0.1, 0.0]]), 0)
+        array([[2.4],
+               [3. ]])
+        """
+        D = np.asarray(Q, dtype=float) - self.q_star
+        # Σ_j K[:, j] δq_j summed in a fixed order: every row rounds as a single call does
+        KD = np.zeros((D.shape[0], self.K.shape[0]))
+        for j in range(D.shape[1]):
+            KD += D[:, j, None] * self.K[None, :, j]
+        U = self.u_star - KD
         if self.u_min is not None or self.u_max is not None:
-            u = np.clip(u, self.u_min, self.u_max)
-        return u
+            U = np.clip(U, self.u_min, self.u_max)
+        return U
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1281,6 +1315,17 @@ def _basin_point(args: tuple) -> tuple[bool, bool, int]:
     return (s is not None and tr.dq_norm[-1] < tol, tr.fell, -1 if s is None else s)
 
 
+def _controls(controller: Controller, Q: np.ndarray, k: int) -> np.ndarray:
+    """The inputs (n, m) of ``controller`` at step ``k`` for every row of ``Q``."""
+    many = getattr(controller, "many", None)
+    if many is None:
+        return np.array([_u_vec(controller(q, k)) for q in Q])
+    U = np.asarray(many(Q, k), dtype=float).reshape(Q.shape[0], -1)
+    if not np.all(np.isfinite(U)):
+        raise ParameterError("the controller returned a non-finite input")
+    return U
+
+
 def _batch_runs(
     pmap: ReturnMap,
     controller: Controller,
@@ -1306,7 +1351,7 @@ def _batch_runs(
     for k in range(n_steps):
         if active.size == 0:
             break
-        U = np.array([_u_vec(controller(q, k)) for q in Q[active]])
+        U = _controls(controller, Q[active], k)
         nxt, f = pmap.step_many(Q[active], U)
         nxt = np.asarray(nxt, dtype=float)
         f = np.asarray(f, dtype=bool) | ~np.all(np.isfinite(nxt), axis=1)

@@ -105,6 +105,8 @@ def build_model(
     mech[dyn.RF] = params.r_foot
     mech[dyn.G_] = params.g
     mech[dyn.SLOPE] = params.slope
+    mech[dyn.SIN_SLOPE] = math.sin(params.slope)
+    mech[dyn.COS_SLOPE] = math.cos(params.slope)
     mech[dyn.RH] = params.r_hip if cp.n else 0.0
     mech[dyn.ALPHA] = cp.alpha
     mech[dyn.BETA] = cp.beta

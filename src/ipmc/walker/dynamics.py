@@ -41,7 +41,10 @@ from ipmc.walker.drives import KIND_SQUARE, KIND_SWITCH
 
 # indices into the mechanical parameter vector
 M_LEG, M_HIP, A_, B_, L_, RF, G_, SLOPE, RH, ALPHA, BETA, KSPR, DFV, DE, PHIMIN, TMAX = range(16)
-N_MECH = 16
+# sin γ and cos γ of the slope, kept beside it so the right-hand side calls no trigonometric
+# function of a constant (four of its six calls otherwise)
+SIN_SLOPE, COS_SLOPE = 16, 17
+N_MECH = 18
 
 # indices into a drive's parameter vector (drives.SquareWave/StanceAngleSwitch.encode)
 DP_PERIOD, DP_AMP, DP_DUTY, DP_BIAS, DP_PHASE, DP_ANGLE = range(6)
@@ -129,21 +132,21 @@ def accelerations(th1, th2, w1, w2, tau, mech):
     """(θ̈1, θ̈2) of the swing phase for the hip torque ``tau`` [N·m] (module equations).
 
     The same M, h and G as :func:`mass_matrix`, with the sines and cosines of the angle
-    differences expanded from those of θ1, θ2 and γ (four transcendental calls, not eleven).
+    differences expanded from those of θ1, θ2 and γ (four transcendental calls, not eleven;
+    sin γ and cos γ come precomputed in ``mech``).
     """
     m = mech[M_LEG]
     mh = mech[M_HIP]
     b = mech[B_]
     rf = mech[RF]
-    gam = mech[SLOPE]
     g = mech[G_]
     d = mech[L_] - rf
     s1 = math.sin(th1)
     c1 = math.cos(th1)
     s2 = math.sin(th2)
     c2 = math.cos(th2)
-    sg = math.sin(gam)
-    cg = math.cos(gam)
+    sg = mech[SIN_SLOPE]
+    cg = mech[COS_SLOPE]
     c1g = c1 * cg + s1 * sg  # cos(θ1 − γ)
     s1g = s1 * cg - c1 * sg  # sin(θ1 − γ)
     c2g = c2 * cg + s2 * sg  # cos(θ2 − γ)
@@ -227,7 +230,6 @@ def normal_force(s, a1, a2, mech):
     mh = mech[M_HIP]
     b = mech[B_]
     rf = mech[RF]
-    gam = mech[SLOPE]
     d = mech[L_] - rf
     th1 = s[0]
     th2 = s[1]
@@ -237,8 +239,10 @@ def normal_force(s, a1, a2, mech):
     s1 = math.sin(th1)
     c2 = math.cos(th2)
     s2 = math.sin(th2)
-    et_x = math.cos(gam)
-    et_y = -math.sin(gam)
+    sg = mech[SIN_SLOPE]
+    cg = mech[COS_SLOPE]
+    et_x = cg
+    et_y = -sg
     # hip acceleration
     wx = rf * et_x + d * c1
     wy = rf * et_y - d * s1
@@ -252,7 +256,7 @@ def normal_force(s, a1, a2, mech):
     a2y = ahy - b * (-a2 * s2 - w2 * w2 * c2)
     fx = mh * ahx + m * (a1x + a2x)
     fy = mh * ahy + m * (a1y + a2y) + (mh + 2.0 * m) * mech[G_]
-    return fx * math.sin(gam) + fy * math.cos(gam)
+    return fx * sg + fy * cg
 
 
 @njit(cache=True, error_model="numpy")
