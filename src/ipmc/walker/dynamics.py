@@ -186,9 +186,8 @@ def hip_torque(s, v, mech, Cf):
     return rh * f
 
 
-# inlined at numba's level into the RK4 stages and the kernel: a call passes its eight arrays
-# as ~60 machine arguments with reference counting, which cost more than the body itself (the
-# stride takes 2.4× longer with a plain call; bitwise the same numbers either way)
+# inlined at numba's level into the RK4 stages and the kernel: as a plain call (eight array
+# arguments) a stride took 2.4× longer (bench/basin.py); the numbers are bitwise the same
 @njit(cache=True, error_model="numpy", inline="always")
 def rhs(s, v, mech, A, Bv, By, Cf, Ce, out):
     """Time derivative of s = [θ1, θ2, ω1, ω2, x_act…, E_el, W_act, W_act⁺] into ``out``."""
