@@ -372,15 +372,18 @@ def impact(th1, th2, w1, w2, mech):
 @njit(cache=True, error_model="numpy")
 def _rk4(s, k1, v, h, mech, A, Bv, By, Cf, Ce, k2, k3, k4, tmp, out):
     n = s.size
-    for i in range(n):
-        tmp[i] = s[i] + 0.5 * h * k1[i]
-    rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k2)
-    for i in range(n):
-        tmp[i] = s[i] + 0.5 * h * k2[i]
-    rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k3)
-    for i in range(n):
-        tmp[i] = s[i] + h * k3[i]
-    rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k4)
+    # the three later stages in one loop: one inlined copy of the right-hand side, not three
+    # (a third of the compile time; the same arithmetic, so the same numbers bitwise)
+    for stage in range(3):
+        if stage == 0:
+            c, k_in, k_out = 0.5, k1, k2
+        elif stage == 1:
+            c, k_in, k_out = 0.5, k2, k3
+        else:
+            c, k_in, k_out = 1.0, k3, k4
+        for i in range(n):
+            tmp[i] = s[i] + c * h * k_in[i]
+        rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k_out)
     for i in range(n):
         out[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
