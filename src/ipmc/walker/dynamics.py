@@ -41,7 +41,10 @@ from ipmc.walker.drives import KIND_SQUARE, KIND_SWITCH
 
 # indices into the mechanical parameter vector
 M_LEG, M_HIP, A_, B_, L_, RF, G_, SLOPE, RH, ALPHA, BETA, KSPR, DFV, DE, PHIMIN, TMAX = range(16)
-N_MECH = 16
+# sin γ and cos γ of the slope, kept beside it so the right-hand side calls no trigonometric
+# function of a constant (four of its six calls otherwise)
+SIN_SLOPE, COS_SLOPE = 16, 17
+N_MECH = 18
 
 # indices into a drive's parameter vector (drives.SquareWave/StanceAngleSwitch.encode)
 DP_PERIOD, DP_AMP, DP_DUTY, DP_BIAS, DP_PHASE, DP_ANGLE = range(6)
@@ -145,21 +148,21 @@ def accelerations(th1, th2, w1, w2, tau, mech):
     """(θ̈1, θ̈2) of the swing phase for the hip torque ``tau`` [N·m] (module equations).
 
     The same M, h and G as :func:`mass_matrix`, with the sines and cosines of the angle
-    differences expanded from those of θ1, θ2 and γ (four transcendental calls, not eleven).
+    differences expanded from those of θ1, θ2 and γ (four transcendental calls, not eleven;
+    sin γ and cos γ come precomputed in ``mech``).
     """
     m = mech[M_LEG]
     mh = mech[M_HIP]
     b = mech[B_]
     rf = mech[RF]
-    gam = mech[SLOPE]
     g = mech[G_]
     d = mech[L_] - rf
     s1 = math.sin(th1)
     c1 = math.cos(th1)
     s2 = math.sin(th2)
     c2 = math.cos(th2)
-    sg = math.sin(gam)
-    cg = math.cos(gam)
+    sg = mech[SIN_SLOPE]
+    cg = mech[COS_SLOPE]
     c1g = c1 * cg + s1 * sg  # cos(θ1 − γ)
     s1g = s1 * cg - c1 * sg  # sin(θ1 − γ)
     c2g = c2 * cg + s2 * sg  # cos(θ2 − γ)
@@ -199,7 +202,9 @@ def hip_torque(s, v, mech, Cf):
     return rh * f
 
 
-@njit(cache=True, error_model="numpy")
+# inlined at numba's level into the RK4 stages and the kernel: as a plain call (eight array
+# arguments) a stride took 2.4× longer (bench/basin.py); the numbers are bitwise the same
+@njit(cache=True, error_model="numpy", inline="always")
 def rhs(s, v, mech, A, Bv, By, Cf, Ce, out):
     """Time derivative of s = [θ1, θ2, ω1, ω2, x_act…, E_el, W_act, W_act⁺] into ``out``."""
     th1 = s[0]
@@ -243,7 +248,6 @@ def normal_force(s, a1, a2, mech):
     mh = mech[M_HIP]
     b = mech[B_]
     rf = mech[RF]
-    gam = mech[SLOPE]
     d = mech[L_] - rf
     th1 = s[0]
     th2 = s[1]
@@ -253,8 +257,10 @@ def normal_force(s, a1, a2, mech):
     s1 = math.sin(th1)
     c2 = math.cos(th2)
     s2 = math.sin(th2)
-    et_x = math.cos(gam)
-    et_y = -math.sin(gam)
+    sg = mech[SIN_SLOPE]
+    cg = mech[COS_SLOPE]
+    et_x = cg
+    et_y = -sg
     # hip acceleration
     wx = rf * et_x + d * c1
     wy = rf * et_y - d * s1
@@ -268,7 +274,7 @@ def normal_force(s, a1, a2, mech):
     a2y = ahy - b * (-a2 * s2 - w2 * w2 * c2)
     fx = mh * ahx + m * (a1x + a2x)
     fy = mh * ahy + m * (a1y + a2y) + (mh + 2.0 * m) * mech[G_]
-    return fx * math.sin(gam) + fy * math.cos(gam)
+    return fx * sg + fy * cg
 
 
 @njit(cache=True, error_model="numpy")
@@ -382,15 +388,18 @@ def impact(th1, th2, w1, w2, mech):
 @njit(cache=True, error_model="numpy")
 def _rk4(s, k1, v, h, mech, A, Bv, By, Cf, Ce, k2, k3, k4, tmp, out):
     n = s.size
-    for i in range(n):
-        tmp[i] = s[i] + 0.5 * h * k1[i]
-    rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k2)
-    for i in range(n):
-        tmp[i] = s[i] + 0.5 * h * k2[i]
-    rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k3)
-    for i in range(n):
-        tmp[i] = s[i] + h * k3[i]
-    rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k4)
+    # the three later stages in one loop: one inlined copy of the right-hand side, not three
+    # (a third of the compile time; the same arithmetic, so the same numbers bitwise)
+    for stage in range(3):
+        if stage == 0:
+            c, k_in, k_out = 0.5, k1, k2
+        elif stage == 1:
+            c, k_in, k_out = 0.5, k2, k3
+        else:
+            c, k_in, k_out = 1.0, k3, k4
+        for i in range(n):
+            tmp[i] = s[i] + c * h * k_in[i]
+        rhs(tmp, v, mech, A, Bv, By, Cf, Ce, k_out)
     for i in range(n):
         out[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
