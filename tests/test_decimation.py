@@ -361,6 +361,8 @@ HOSTILE = [
     (["actuator", "step", "--record-every", "0"], 1, ["--record-every", "≥ 1", "0"]),
     (["actuator", "step", "--record-every", "-3"], 1, ["--record-every", "-3"]),
     (["actuator", "step", "--record-every", "abc"], 2, ["--record-every"]),
+    (["servo", "--record-every", "0"], 1, ["--record-every", "≥ 1", "0"]),
+    (["dope", "simulate", "--record-every", "-1"], 1, ["--record-every", "≥ 1", "-1"]),
     # 300 s at 0.1 ms is 3 000 001 samples, every one stored: above 2·10⁶ rows
     (
         ["actuator", "step", "--duration", "300", "--dt", "1e-4", "--record-every", "1"],
@@ -398,3 +400,34 @@ def test_cli_actuator_step_record_every_stores_every_kth_and_sums_at_full_rate(t
     full = LinearActuator().step(2.5, duration=10.0, dt=1e-4, record_every=1).summary()
     for key in ACT_KEYS:
         assert got[key] == pytest.approx(full[key], rel=1e-12), key
+
+
+def test_cli_servo_and_dope_record_every_store_every_kth_with_full_rate_summaries(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from test_cli_hostile import run_cli
+
+    from ipmc.doping import redoping_study
+    from ipmc.servo import servo_study
+
+    # servo: 5 s at 1 ms = 5001 samples, every 10th kept; the full-rate run is the reference
+    proc = run_cli(
+        ["servo", "--duration", "5", "--record-every", "10", "--csv", "s.csv", "--json"], tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    got = json.loads(proc.stdout)
+    assert len(pd.read_csv(tmp_path / "s.csv")) == len(range(0, 5001, 10))
+    full = servo_study("Na", "step:0.002", 5.0, record_every=1).summary()
+    for key in ("rms_error_m", "mean_power_w", "energy_j"):
+        assert got[key] == pytest.approx(full[key], rel=1e-12), key
+    # dope: the rows at the chapter's times are the same with and without decimation
+    proc = run_cli(
+        ["dope", "simulate", "--minutes", "180", "--record-every", "7", "--json"], tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads(proc.stdout)["rows"]
+    ref = redoping_study("TEA", "Na", 10800.0, record_every=1).rows
+    assert [r["time_min"] for r in rows] == [r["time_min"] for r in ref]
+    assert rows[-1]["x_Na"] == pytest.approx(ref[-1]["x_Na"], rel=1e-12)
