@@ -407,10 +407,9 @@ def test_cli_servo_and_dope_record_every_store_every_kth_with_full_rate_summarie
 
     import pandas as pd
 
-    from test_cli_hostile import run_cli
-
     from ipmc.doping import redoping_study
     from ipmc.servo import servo_study
+    from test_cli_hostile import run_cli
 
     # servo: 5 s at 1 ms = 5001 samples, every 10th kept; the full-rate run is the reference
     proc = run_cli(

@@ -186,7 +186,7 @@ def test_cli_identify_csv_roundtrip(tmp_path):
     m = load_model(out)
     assert m.provenance["order"] == 4
     assert float(m["continuous"].dcgain()) == pytest.approx(-2.865, rel=0.01)
-    assert (tmp_path / "run.json").exists()
+    assert (tmp_path / f"{out.stem}.run.json").exists()  # <output-stem>.run.json
 
 
 def test_cli_identify_errors(tmp_path):

@@ -448,7 +448,8 @@ def test_cli_run_status_export(tmp_path, capsys):
     df = load_results(store)
     assert len(df) == 10
     np.testing.assert_allclose(df["y"], df["c"] * df["x"] ** 3)
-    assert (tmp_path / "run.json").exists()
+    assert (tmp_path / "cfg.run.json").exists()  # <store-stem>.run.json
+    assert not (tmp_path / "run.json").exists()
     capsys.readouterr()
     with pytest.raises(SystemExit):
         main(["sweep", "status", str(store)])

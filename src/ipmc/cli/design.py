@@ -73,7 +73,7 @@ def walker(
         "ions": ions,
         "store": str(store),
     }
-    write_run_json(out.parent, "design walker", record, seed=seed)
+    write_run_json(out.parent, "design walker", record, seed=seed, name=out.stem)
     info(f"wrote {out}")
     if csv is not None:
         csv.parent.mkdir(parents=True, exist_ok=True)

@@ -187,7 +187,7 @@ def identify(
                 "offsets_note": "the models map u − u_offset to y − y_offset (data units)",
             },
         )
-        write_run_json(out.parent, "identify", params)
+        write_run_json(out.parent, "identify", params, name=out.stem)
         info(f"model written to {out}")
     if json_out:
         echo_json(summary)
@@ -222,7 +222,9 @@ def _demo(samples: int, seed: int, out: Path | None, json_out: bool) -> None:
     summary = {**ident.summary(), "p1_method": ident.p1_method, "models": rows, "data": volt.source}
     if out is not None:
         save_model(out, ident)
-        write_run_json(out.parent, "identify --demo", {"samples": samples}, seed=seed)
+        write_run_json(
+            out.parent, "identify --demo", {"samples": samples}, seed=seed, name=out.stem
+        )
         info(f"model written to {out}")
     if json_out:
         echo_json(summary)

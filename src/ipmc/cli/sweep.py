@@ -109,6 +109,7 @@ def run(
             "oversubscribe": oversubscribe,
             "grid": cfg.grid.to_dict(),
         },
+        name=Path(target).stem,
     )
     out = summary.summary()
     if json_out:
