@@ -317,7 +317,19 @@ class _Chunker:
     (default ``2 × workers``) hold one point each; then a chunk holds about ``target_s`` of
     work (from the mean
     ``duration_s`` of the points seen so far), at most ``n_total / (4 × workers)`` points (so
-    the last chunks still spread over every worker) and at most ``max_chunk``.
+    the last chunks still spread over every worker) and at most ``max_chunk``. With
+    ``n_total`` known, a chunk also holds at most ``remaining / (2 × workers)`` points
+    (guided self-scheduling, Polychronopoulos & Kuck 1987): chunks shrink towards one point
+    as the grid runs out, so no worker idles while another finishes a large last chunk.
+
+    Examples
+    --------
+    >>> c = _Chunker(iter(range(40)), n_workers=2, n_total=40, probe=2)
+    >>> sizes = [len(c.next()) for _ in range(2)]
+    >>> c.observe([PointRecord(point_hash="h", idx=i, params={}, metrics={}, status="ok",
+    ...                        duration_s=0.05) for i in range(2)])
+    >>> sizes + [len(ch) for ch in iter(c.next, [])]
+    [1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1, 1, 1, 1, 1, 1]
     """
 
     def __init__(
@@ -340,6 +352,8 @@ class _Chunker:
         self._sum_s = 0.0
         self._n = 0
         self._issued = 0
+        self._n_total = n_total
+        self._points_issued = 0
 
     def observe(self, records: Sequence[PointRecord]) -> None:
         for r in records:
@@ -353,12 +367,15 @@ class _Chunker:
             return 1
         mean = self._sum_s / self._n
         want = self.cap if mean <= 0 else int(self.target_s / mean)
+        if self._n_total is not None:
+            want = min(want, (self._n_total - self._points_issued) // (2 * self.n_workers))
         return max(1, min(self.cap, want))
 
     def next(self) -> list[Task]:
         chunk = list(itertools.islice(self._it, self.size()))
         if chunk:
             self._issued += 1
+            self._points_issued += len(chunk)
         return chunk
 
 
