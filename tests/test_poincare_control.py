@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ipmc import poincare as pc
 from ipmc.errors import ParameterError
@@ -99,6 +101,143 @@ def test_gated_feedback_and_receding_horizon_toy():
     assert tr_open.fell
     with pytest.raises(ParameterError, match="level"):
         GatedFeedback(feedback=lqr, S=S, level=float("nan"))
+
+
+# --------------------------------------------------------------------------------------------
+# the receding horizon never loses an open-loop start (a property, checked on grids)
+# --------------------------------------------------------------------------------------------
+def _spiral(rho: float, angle: float, fall: float) -> LinearReturnMap:
+    """q⁺ = ρ R(angle) q + [1, 0.3]ᵀ u, falling outside |q_i| ≤ fall (a stable, slow spiral)."""
+    c, s = np.cos(angle), np.sin(angle)
+    Phi = rho * np.array([[c, -s], [s, c]])
+    return LinearReturnMap(Phi, np.array([[1.0], [0.3]]), fall_radius=fall)
+
+
+def _mpc(m, tail_K, u_max, *, horizon=2, replan_every=1, gate=True, tol=1e-2, n=60):
+    K = np.atleast_2d(tail_K)
+    lqr = LinearFeedback(K=K, q_star=[0.0, 0.0], u_star=0.0, u_min=-u_max, u_max=u_max)
+    S = np.eye(2)
+    g = GatedFeedback(feedback=lqr, S=S, level=0.05) if gate else None
+    C = np.array([[-u_max], [0.0], [u_max]])
+    rh = RecedingHorizon(
+        pmap=m,
+        warm_start=lqr,
+        S=S,
+        Q=np.eye(2),
+        R=np.eye(1),
+        candidates=C,
+        horizon=horizon,
+        gate=g,
+        tol=tol,
+        lookahead=n,
+        replan_every=replan_every,
+    )
+    return rh, C
+
+
+def _check_never_loses(m, rh, C, *, half=1.2, grid=7, tol=1e-2, n=60):
+    """The three set relations the docstring proves, on a grid of starts."""
+    kw = dict(q_star=[0.0, 0.0], half_width=(half, half), n_steps=n, tol=tol)
+    b_open = basin(m, OpenLoop(0.0), (0, 1), (grid, grid), **kw)
+    b_mpc = basin(m, rh, (0, 1), (grid, grid), **kw)
+    b_ctrl = controllable_basin(
+        m, (0, 1), (grid, grid), u_star=0.0, inputs=C, depth=rh.horizon, tail=rh.tails[0], **kw
+    )
+    # every start the open loop brings to T is brought there, in at most as many steps
+    assert np.all(b_mpc.converged[b_open.converged])
+    assert np.all(b_mpc.steps[b_open.converged] <= b_open.steps[b_open.converged])
+    # and every start of the controllable basin X_K (same inputs, K = H, same tail)
+    assert np.all(b_mpc.converged[b_ctrl.converged])
+    assert np.all(b_mpc.steps[b_ctrl.converged] <= b_ctrl.steps[b_ctrl.converged])
+    return b_open, b_mpc, b_ctrl
+
+
+def test_receding_horizon_contains_open_loop_and_controllable_basins_grid():
+    m = _spiral(0.8, 0.8, 1.0)
+    kw = dict(q_star=[0.0, 0.0], half_width=(1.4, 1.4), n_steps=60, tol=1e-2)
+    # a good tail (the LQR of the linear map, gated) and a deliberately destabilising one
+    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    for tail_K, gate, replan in ((K, True, 1), (-3.0 * K, False, 0)):
+        rh, C = _mpc(m, tail_K, 0.4, gate=gate, replan_every=replan)
+        b_open, b_mpc, _ = _check_never_loses(m, rh, C, half=1.4)
+        assert 0 < b_open.fraction < 1  # the open loop loses part of the window
+        if gate:  # the MPC gains starts and converges faster (medians over the open basin)
+            assert b_mpc.converged.sum() > b_open.converged.sum()
+            s_open, s_mpc = b_open.steps[b_open.converged], b_mpc.steps[b_open.converged]
+            assert np.median(s_mpc) < np.median(s_open)
+        else:  # the destabilising law alone loses open-loop starts: the guarantee is real
+            b_bad = basin(m, rh.warm_start, (0, 1), (7, 7), **kw)
+            assert np.sum(b_open.converged & ~b_bad.converged) > 0.5 * b_open.converged.sum()
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    rho=st.floats(0.6, 0.9),
+    angle=st.floats(0.0, 1.0),
+    u_max=st.floats(0.05, 0.4),
+    gain=st.floats(-3.0, 1.0),
+    horizon=st.integers(1, 2),
+    replan_every=st.integers(0, 2),
+)
+def test_receding_horizon_never_loses_an_open_loop_start_property(
+    rho, angle, u_max, gain, horizon, replan_every
+):
+    m = _spiral(rho, angle, 1.0)
+    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    rh, C = _mpc(m, gain * K, u_max, horizon=horizon, replan_every=replan_every, gate=gain > 0)
+    _check_never_loses(m, rh, C, half=1.4, grid=5)
+
+
+def test_receding_horizon_plan_and_validation():
+    m = _spiral(0.9, 0.4, 1.0)
+    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    rh, C = _mpc(m, K, 0.2)
+    assert rh.n_plans == 1 + 2 * (1 + 3 + 9)  # open loop + two tails × Σ 3^d
+    # in T: nothing to plan; outside every window: no plan (the first step falls)
+    assert rh.plan(np.array([0.001, 0.0]))[1] == 0
+    inputs, steps = rh.plan(np.array([5.0, 5.0]))
+    assert steps is None and inputs.tolist() == [[0.0]]
+    # a plan's inputs, replayed open loop on the map, reach T at its arrival step (not earlier)
+    q0 = np.array([0.8, -0.5])
+    inputs, steps = rh.plan(q0)
+    x = q0
+    for t, u in enumerate(inputs):
+        assert np.all(np.abs(u) <= 0.2 + 1e-12)
+        assert np.linalg.norm(x) >= 1e-2 or t == 0
+        x = m.step(x, u)
+    assert steps == inputs.shape[0] and np.linalg.norm(x) < 1e-2
+    lqr = rh.warm_start
+    kw = dict(pmap=m, warm_start=lqr, S=np.eye(2), Q=np.eye(2), R=np.eye(1), candidates=C)
+    with pytest.raises(ParameterError, match="replan_every"):
+        RecedingHorizon(**kw, replan_every=-1)
+    with pytest.raises(ParameterError, match="components"):
+        RecedingHorizon(**kw, components=(2,))
+    with pytest.raises(ParameterError, match="tol"):
+        RecedingHorizon(**kw, tol=0.0)
+    with pytest.raises(ParameterError, match="lookahead"):
+        RecedingHorizon(**kw, lookahead=0)
+
+
+def test_controller_basins_through_the_sweep_engine_match_serial(tmp_path):
+    m = _spiral(0.9, 0.4, 1.0)
+    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    rh, _ = _mpc(m, K, 0.2)
+    kw = dict(q_star=[0.0, 0.0], half_width=(1.2, 1.2), n_steps=60, tol=1e-2)
+    for ctrl in (rh, rh.gate):
+        serial = basin(m, ctrl, (0, 1), (5, 4), **kw)
+        par = basin(
+            m,
+            ctrl,
+            (0, 1),
+            (5, 4),
+            executor="processes",
+            workers=2,
+            store=str(tmp_path / f"{type(ctrl).__name__}.sqlite"),
+            **kw,
+        )
+        assert np.array_equal(par.converged, serial.converged)
+        assert np.array_equal(par.fell, serial.fell)
+        assert np.array_equal(par.steps, serial.steps)
 
 
 # --------------------------------------------------------------------------------------------

@@ -38,7 +38,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -1829,37 +1829,104 @@ def _step_rows(pmap: ReturnMap, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarra
     return nxt, fell
 
 
+def _quad(X: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Row-wise quadratic forms xᵀ W x of the rows of X."""
+    return np.einsum("ij,jk,ik->i", X, W, X)
+
+
+def _policy_rows(policy: Controller, X: np.ndarray) -> np.ndarray:
+    """Inputs of a per-step policy for many states, shape (n, m).
+
+    Row by row through the policy's own ``__call__`` (so a plan's tail applies bit for bit
+    the inputs the policy applies in a run); the open loop is tiled.
+    """
+    if isinstance(policy, OpenLoop):
+        return np.tile(_u_vec(policy.u_star), (X.shape[0], 1))
+    return np.array([_u_vec(policy(x, 0)) for x in X]).reshape(X.shape[0], -1)
+
+
+_MEMORY_LIMIT = 4096
+"""Stored plans a :class:`RecedingHorizon` keeps before it forgets them all (memory bound)."""
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RecedingHorizon:
-    """Receding-horizon control on the nonlinear return map (k-step lookahead, input limits).
+    """Receding-horizon control on the nonlinear return map that never loses an open-loop start.
 
-    At every step the controller evaluates on the map itself every input sequence of length
-    ``horizon`` drawn from ``candidates`` (each an admissible input), plus the sequence the
-    LQR ``warm_start`` would apply along its own prediction, with the cost
+    The target set is the basin's gait neighbourhood T = {q : ‖(q − q*)_c‖₂ < ``tol``} (c =
+    ``components``). At every step the controller looks ahead on the map itself (the nominal
+    model ``pmap``) over a family F(q) of plans and follows the one that reaches T *earliest*
+    without falling:
 
-        J = Σ_{t<H} (δq_tᵀ Q δq_t + δu_tᵀ R δu_t) + δq_Hᵀ S δq_H      (a fall: J = ∞)
+    * the open-loop continuation (u* held every step);
+    * every sequence of d ≤ H = ``horizon`` corrective inputs from ``candidates`` (each an
+      admissible input), followed by a tail policy: the gated LQR ``gate`` (when given) and
+      the saturated LQR ``warm_start``; d = 0 is a tail policy itself from q (the LQR's own
+      plan: the warm start).
 
-    and applies the first input of the best one. Inside ``gate`` (when given) it applies the
-    LQR directly (where the linearisation holds the LQR is the H → ∞ optimum of the same
-    cost), so the lookahead runs only far from the gait. If every sequence falls, u* is
-    applied.
+    Each plan is simulated for at most ``lookahead`` steps; ties in the arrival step are
+    broken by the LQR cost Σ (δqᵀQδq + δuᵀRδu) + δq_τᵀ S δq_τ of the plan. The chosen plan is
+    remembered (keyed by the state it predicts for the next step) and followed, shifted by
+    one step; every ``replan_every`` steps the controller searches F again and replaces it
+    only by a plan that arrives strictly earlier. Without any plan that arrives within
+    ``lookahead`` steps it applies u* (the open loop) and stays open loop along the
+    predicted open-loop path (the plans of F there are shifts of plans that already failed,
+    except those with H new corrective inputs). In T it applies the first tail policy
+    (``gate`` if given, else ``warm_start``).
+
+    **Never-shrinking property (nominal map).** Let τ(q) be the arrival step of the plan the
+    controller follows from q. The shift of a plan of F(q) by one step is again in F(q₁),
+    q₁ = P(q, u₀): the open-loop continuation shifts to itself, and d corrective inputs plus
+    the tail shift to d − 1 inputs plus the same tail (d = 0: the tail itself). On the exact
+    map the shifted plan reaches T at τ(q) − 1, and it is either kept or replaced by one that
+    arrives strictly earlier, so τ(q₁) ≤ τ(q) − 1: the closed loop reaches T within τ(q₀)
+    steps. Since the open-loop continuation is in F(q₀), τ(q₀) ≤ τ_open(q₀): **every start
+    whose open loop reaches T within ``lookahead`` steps is reached by this controller, in at
+    most as many steps** (and likewise for each tail policy alone: the gated LQR, the LQR).
+    In particular its basin contains the open-loop basin whenever ``lookahead`` ≥ the
+    basin's ``n_steps``, and it
+    contains the controllable basin :func:`controllable_basin` computed with the same
+    ``inputs = candidates``, ``depth = horizon`` and ``tail``: a start certified by d ≤ K
+    corrective inputs plus the tail owns that plan in F(q₀). If the open loop or every plan
+    fails, u* is applied while no feasible plan exists, so the controller stays open loop —
+    either it stays open loop, or it follows a certified plan that reaches T. The property is
+    for the model the plans are computed on; on a different plant (a slope or mass
+    mismatch) the plans are recomputed from the measured state every step, without the
+    guarantee. The first call of a run (k = 0) ignores remembered plans, so a start's
+    decisions do not depend on earlier runs.
+
+    Cost: one batch of 1 + Σ_{d≤H} L^d plans (L candidates) per search, simulated together
+    until the first arrival (at most ``lookahead`` steps, or one step less than the
+    remembered plan's arrival); plans that coincide so far (same state and input) are
+    stepped once.
 
     Parameters
     ----------
     pmap : ReturnMap
         The prediction model (the nominal map).
     warm_start : LinearFeedback
-        The LQR (q*, u*, K and limits).
+        The LQR (q*, u*, K and limits); a tail policy (with its saturation).
     S, Q : (n, n) array
-        Terminal (DARE) and stage state weights.
+        Terminal (DARE) and stage state weights of the tie-break cost.
     R : (m, m) array
-        Input weight.
+        Input weight of the tie-break cost.
     candidates : (L, m) array
-        Admissible inputs tried at each lookahead step.
+        Admissible inputs tried at each corrective step.
     horizon : int
-        Lookahead steps H.
+        Corrective steps H (≥ 1).
     gate : GatedFeedback, optional
-        Region where the LQR is used without lookahead.
+        The gated LQR, the first tail policy.
+    tol : float
+        Radius of the target set T on ‖δq_c‖₂ (units of the state; use the basin's ``tol``).
+    components : sequence of int, optional
+        Components c entering ‖δq‖ (default all; use the basin's ``components``).
+    lookahead : int
+        Steps each plan is simulated at most (use ≥ the basin's ``n_steps``).
+    replan_every : int
+        Search for an earlier-arriving plan every this many steps while following one (1:
+        every step, the receding horizon proper; 0: never — the plan of the first step is
+        followed to T). Replanning only shortens the arrival; the property below holds for
+        every value.
 
     Examples
     --------
@@ -1867,9 +1934,13 @@ class RecedingHorizon:
     >>> K, S, _ = dlqr(m.Phi, m.Gamma, np.eye(1), 1.0)
     >>> lqr = LinearFeedback(K=K, q_star=[0.0], u_star=0.0, u_min=-0.5, u_max=0.5)
     >>> mpc = RecedingHorizon(pmap=m, warm_start=lqr, S=S, Q=np.eye(1), R=np.eye(1),
-    ...                       candidates=np.array([[-0.5], [0.0], [0.5]]), horizon=2)
-    >>> mpc(np.array([0.9]), 0)
+    ...                       candidates=np.array([[-0.5], [0.0], [0.5]]), horizon=2,
+    ...                       tol=1e-3, lookahead=50)
+    >>> mpc(np.array([0.9]), 0)            # the open loop (1.5 q) would fall
     array([-0.5])
+    >>> inputs, steps = mpc.plan(np.array([0.9]))
+    >>> steps, bool(np.all(np.abs(inputs) <= 0.5))
+    (12, True)
     """
 
     pmap: ReturnMap
@@ -1880,9 +1951,17 @@ class RecedingHorizon:
     candidates: np.ndarray
     horizon: int = 2
     gate: GatedFeedback | None = None
+    tol: float = 1e-3
+    components: tuple[int, ...] | None = None
+    lookahead: int = 400
+    replan_every: int = 1
+    _memory: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_int("horizon", self.horizon, 1)
+        check_int("lookahead", self.lookahead, 1)
+        check_int("replan_every", self.replan_every, 0)
+        check_positive("tol", self.tol)
         n = self.warm_start.q_star.size
         m = self.warm_start.u_star.size
         C = np.asarray(self.candidates, dtype=float).reshape(-1, m)
@@ -1894,6 +1973,13 @@ class RecedingHorizon:
                 raise DataError(f"{name} must be a finite {k}×{k} matrix, got shape {A.shape}")
             object.__setattr__(self, name, A)
         object.__setattr__(self, "candidates", C)
+        if self.components is not None:
+            comps = tuple(int(c) for c in self.components)
+            if not comps or min(comps) < 0 or max(comps) >= n:
+                raise ParameterError(
+                    f"components must index the {n} state components, got {self.components!r}"
+                )
+            object.__setattr__(self, "components", comps)
 
     @property
     def q_star(self) -> np.ndarray:
@@ -1903,59 +1989,137 @@ class RecedingHorizon:
     def u_star(self) -> np.ndarray:
         return self.warm_start.u_star
 
-    def plan(self, q: np.ndarray) -> tuple[np.ndarray, float]:
-        """The best input sequence from ``q``, shape (H, m), and its cost (∞: all fall)."""
-        qs, us, H = self.q_star, self.u_star, self.horizon
-        C = self.candidates
+    @property
+    def tails(self) -> tuple[Controller, ...]:
+        """The policies after the corrective inputs: (gated LQR, LQR), or (LQR,)."""
+        return (self.warm_start,) if self.gate is None else (self.gate, self.warm_start)
+
+    @property
+    def n_plans(self) -> int:
+        """Plans in the family F: open loop + (tail policies) × Σ_{d=0}^{H} L^d."""
+        L = self.candidates.shape[0]
+        return 1 + len(self.tails) * sum(L**d for d in range(self.horizon + 1))
+
+    def _sel(self) -> np.ndarray | slice:
+        return slice(None) if self.components is None else np.asarray(self.components)
+
+    def in_target(self, q: np.ndarray) -> bool:
+        """True when ‖(q − q*)_c‖₂ < tol (the plans' target set T)."""
+        dq = (np.asarray(q, dtype=float) - self.q_star)[self._sel()]
+        return bool(np.linalg.norm(dq) < self.tol)
+
+    def _family(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Prefixes (P, H, m), corrective steps d (−1: open loop) and tail index of the plans."""
+        C, H = self.candidates, self.horizon
         L, m = C.shape
-        # every sequence of candidates, breadth first, one batch per lookahead step
-        X = np.asarray(q, dtype=float)[None, :]
-        seqs = np.zeros((1, 0, m))
-        cost = np.zeros(1)
-        for _ in range(H):
-            idx = np.repeat(np.arange(X.shape[0]), L)
-            U = np.tile(C, (X.shape[0], 1))
-            dq = X[idx] - qs
-            du = U - us
-            stage = np.einsum("ij,jk,ik->i", dq, self.Q, dq) + np.einsum(
-                "ij,jk,ik->i", du, self.R, du
+        pre, depth = [np.full((1, H, m), np.nan)], [np.array([-1])]
+        for d in range(H + 1):
+            idx = np.indices((L,) * d).reshape(d, -1).T if d else np.zeros((1, 0), dtype=int)
+            block = np.full((idx.shape[0], H, m), np.nan)
+            block[:, :d] = C[idx]
+            pre.append(block)
+            depth.append(np.full(idx.shape[0], d))
+        P, D = np.concatenate(pre[1:]), np.concatenate(depth[1:])
+        n_t = len(self.tails)
+        return (
+            np.concatenate([pre[0], *([P] * n_t)]),
+            np.concatenate([depth[0], *([D] * n_t)]),
+            np.concatenate([[-1], np.repeat(np.arange(n_t), D.size)]),
+        )
+
+    def _search(self, q: np.ndarray, max_steps: int) -> tuple[bool, np.ndarray, np.ndarray]:
+        """Simulate the plans of F(q) together until the first arrival (≤ ``max_steps``).
+
+        Returns (True, inputs (τ, m), states (τ+1, n)) of the earliest-arriving plan (the
+        tie-break cost decides between plans arriving at the same step), or (False, inputs,
+        states) of the open-loop continuation up to its last state before a fall (or to
+        ``max_steps``) when no plan arrives.
+        """
+        qs, us = self.q_star, self.u_star
+        P, depth, tail_of = self._family()
+        n_rows, m = P.shape[0], us.size
+        sel = self._sel()
+        X = np.tile(q, (n_rows, 1))
+        alive = np.ones(n_rows, dtype=bool)
+        J = np.zeros(n_rows)
+        U_hist = np.zeros((n_rows, max_steps, m))
+        X_hist = np.zeros((n_rows, max_steps + 1, q.size))
+        X_hist[:, 0] = q
+        ol_steps = max_steps  # steps the open-loop plan (row 0) survives
+        for t in range(max_steps):
+            rows = np.nonzero(alive)[0]
+            if rows.size == 0:
+                break
+            x, d = X[rows], depth[rows]
+            U = np.empty((rows.size, m))
+            ol, pre = d < 0, d > t
+            tl = ~ol & ~pre
+            U[ol] = us
+            if np.any(pre):
+                U[pre] = P[rows[pre], t]
+            for j, policy in enumerate(self.tails):
+                w = tl & (tail_of[rows] == j)
+                if np.any(w):
+                    U[w] = _policy_rows(policy, x[w])
+            J[rows] += _quad(x - qs, self.Q) + _quad(U - us, self.R)
+            # plans that coincide so far (same state, same input) are stepped once
+            _, first, inverse = np.unique(
+                np.hstack([x, U]), axis=0, return_index=True, return_inverse=True
             )
-            nxt, fell = _step_rows(self.pmap, X[idx], U)
-            keep = ~fell
-            X = nxt[keep]
-            seqs = np.concatenate([seqs[idx], U[:, None, :]], axis=1)[keep]
-            cost = (cost[idx] + stage)[keep]
-            if X.shape[0] == 0:
-                break
-        best_seq, best = None, math.inf
-        if X.shape[0]:
-            dq = X - qs
-            total = cost + np.einsum("ij,jk,ik->i", dq, self.S, dq)
-            b = int(np.argmin(total))
-            best_seq, best = seqs[b], float(total[b])
-        # the LQR's own sequence along its prediction (the warm start)
-        x, J, seq = np.asarray(q, dtype=float), 0.0, []
-        for _ in range(H):
-            u = self.warm_start(x, 0)
-            dq, du = x - qs, u - us
-            J += float(dq @ self.Q @ dq + du @ self.R @ du)
-            seq.append(u)
-            x = _step(self.pmap, x, u)
-            if x is None:
-                J = math.inf
-                break
-        if x is not None:
-            J += _lyapunov(self.S, x - qs)
-            if J < best:
-                best_seq, best = np.array(seq), J
-        if best_seq is None:
-            return np.tile(us, (H, 1)), math.inf
-        return best_seq, best
+            nxt, fell = _step_rows(self.pmap, x[first], U[first])
+            inverse = inverse.ravel()
+            nxt, fell = nxt[inverse], fell[inverse]
+            U_hist[rows, t] = U
+            alive[rows[fell]] = False
+            if not alive[0] and ol_steps == max_steps:
+                ol_steps = t
+            ok = rows[~fell]
+            X[ok] = nxt[~fell]
+            X_hist[ok, t + 1] = X[ok]
+            arrived = ok[np.linalg.norm((X[ok] - qs)[:, sel], axis=1) < self.tol]
+            if arrived.size:
+                total = J[arrived] + _quad(X[arrived] - qs, self.S)
+                b = int(arrived[int(np.argmin(total))])
+                return True, U_hist[b, : t + 1].copy(), X_hist[b, : t + 2].copy()
+        return False, U_hist[0, :ol_steps].copy(), X_hist[0, : ol_steps + 1].copy()
+
+    def plan(self, q: np.ndarray) -> tuple[np.ndarray, int | None]:
+        """The earliest-arriving plan from ``q`` (no memory): inputs (τ, m) and τ.
+
+        τ = 0 (no inputs) when q is in T; τ = None (inputs: u* once) when no plan of F
+        reaches T within ``lookahead`` steps.
+        """
+        q = np.asarray(q, dtype=float)
+        if self.in_target(q):
+            return np.zeros((0, self.u_star.size)), 0
+        ok, inputs, _ = self._search(q, self.lookahead)
+        if not ok:
+            return self.u_star[None, :].copy(), None
+        return inputs, int(inputs.shape[0])
 
     def __call__(self, q: np.ndarray, k: int) -> np.ndarray:
-        if self.gate is not None and self.gate.active(q):
-            return self.warm_start(q, k)
-        return self.plan(q)[0][0].copy()
+        q = np.asarray(q, dtype=float)
+        if self.in_target(q):
+            return _u_vec(self.tails[0](q, k)).copy()
+        stored = self._memory.pop(q.tobytes(), None)
+        if k == 0:
+            stored = None  # a new run: decide from the state alone
+        if stored is None:
+            plan = self._search(q, self.lookahead)
+        elif not stored[0] or self.replan_every == 0 or k % self.replan_every:
+            plan = stored  # follow the remembered plan (or the open loop if none existed)
+        else:
+            limit = stored[1].shape[0] - 1  # look for a strictly earlier arrival
+            found = self._search(q, limit) if limit > 0 else (False,)
+            plan = found if found[0] else stored
+        feasible, inputs, states = plan
+        if inputs.shape[0] == 0:
+            return self.u_star.copy()
+        if inputs.shape[0] > 1:
+            if len(self._memory) >= _MEMORY_LIMIT:
+                self._memory.clear()
+            self._memory[states[1].tobytes()] = (feasible, inputs[1:], states[1:])
+        return inputs[0].copy()
 
 
 class _ControllableRows(_BasinRows):

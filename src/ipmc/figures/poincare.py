@@ -131,24 +131,39 @@ def _head(tr, n: int):
 )
 def fig_basin(ctx: FigureContext) -> FigureOutput:
     import matplotlib.pyplot as plt
+    import numpy as np
 
-    from ipmc.walker.feedback import compare_basins
+    from ipmc.walker.feedback import (
+        chapter_experimental_map,
+        compare_basins,
+        design_feedback,
+    )
 
     d = _design()
-    grid = 9 if ctx.quick else 15
-    slices = ((0, 1),) if ctx.quick else ((0, 1), (0, 2), (1, 2))
+    d2 = design_feedback(chapter_experimental_map(inputs="amplitude+angle"))
+    grid = 7 if ctx.quick else 15
     controllers = ("lqr", "gated-lqr", "mpc")
+    # (design, slice, K = H): the amplitude on three slices, amplitude + switching angle on one
+    rows = [(d, (0, 1), 2)] if ctx.quick else [(d, (0, 1), 2), (d, (0, 2), 2), (d, (1, 2), 2)]
+    rows.append((d2, (0, 1), 1))
     comps = [
         compare_basins(
-            d, grid=grid, slice=sl, controllers=controllers, depth=2, workers=ctx.workers
+            dd,
+            grid=grid,
+            slice=sl,
+            controllers=controllers,
+            depth=k,
+            horizon=k,
+            workers=ctx.workers,
+            scheduler=ctx.scheduler,
         )
-        for sl in slices
+        for dd, sl, k in rows
     ]
     names = list(comps[0].basins)
     fig, axes = plt.subplots(
-        len(slices),
+        len(rows),
         len(names),
-        figsize=(2.6 * len(names), 2.5 * len(slices) + 0.6),
+        figsize=(2.6 * len(names), 2.5 * len(rows) + 0.6),
         squeeze=False,
         sharey="row",
     )
@@ -156,27 +171,53 @@ def fig_basin(ctx: FigureContext) -> FigureOutput:
         c.plot(axes=axes[r])
         for a in axes[r][1:]:
             a.set_ylabel("")
+        tag = "amplitude" if rows[r][0].n_inputs == 1 else "amplitude + angle"
+        axes[r][0].set_ylabel(f"[{tag}, K = H = {rows[r][2]}]\n" + axes[r][0].get_ylabel())
     fig.suptitle(
         "blue: converges, light grey: neither (still walking, not yet converged), "
         "vermillion: falls",
         fontsize=9,
     )
     fig.tight_layout()
-    frames, numbers = [], {"grid": grid, "depth": 2, "controllers": list(controllers)}
-    for sl, c in zip(slices, comps, strict=True):
+    frames, numbers = [], {"grid": grid, "controllers": list(controllers)}
+    lines = []
+    for (dd, sl, k), c in zip(rows, comps, strict=True):
         df = c.to_pandas()
-        ni, nj = (d.stride_map.state_names[k] for k in sl)
+        ni, nj = (dd.stride_map.state_names[q] for q in sl)
         df = df.rename(columns={f"d_{ni}": "d_i", f"d_{nj}": "d_j"})
+        inp = "amplitude" if dd.n_inputs == 1 else "amplitude+angle"
+        df.insert(0, "inputs", inp)
         df.insert(0, "slice", f"{ni}/{nj}")
         frames.append(df)
-        tag = f"{ni}_{nj}"
-        for k, v in c.summary().items():
-            if k not in ("grid", "depth", "tol"):
-                numbers[f"{k}__{tag}"] = v
+        tag = f"{ni}_{nj}" + ("" if dd.n_inputs == 1 else "_two_inputs")
+        s = c.summary()
+        for key, v in s.items():
+            if key not in ("grid", "tol"):
+                numbers[f"{key}__{tag}"] = v
+        op = c.basins["open"]
+        for name in ("gated-lqr", "mpc"):
+            b = c.basins[name]
+            both = op.converged & b.converged
+            numbers[f"median_steps_open_basin_{name.replace('-', '_')}__{tag}"] = (
+                float(np.median(b.steps[both])) if both.any() else None
+            )
+        numbers[f"median_steps_open_basin_open__{tag}"] = (
+            float(np.median(op.steps[op.converged])) if op.converged.any() else None
+        )
+        lines.append(
+            f"{ni} × {nj} ({inp}, K = H = {k}): areas open {s['basin_area_open']:.3g}, "
+            f"controllable {s['basin_area_controllable']:.3g}, LQR {s['basin_area_lqr']:.3g}, "
+            f"gated LQR {s['basin_area_gated_lqr']:.3g}, receding horizon "
+            f"{s['basin_area_mpc']:.3g} ({100 * s['fraction_of_controllable_mpc']:.0f} % of "
+            f"the controllable area); {s['n_first_step_falls']} of the "
+            f"{s['n_outside_controllable']} starts outside the controllable basin fall in the "
+            "first step under every admissible input."
+        )
     data = pd.concat(frames, ignore_index=True)
-    s0 = comps[0].summary()
     never_shrinks = all(
-        c.basins[k].area >= c.basins["open"].area for c in comps for k in ("gated-lqr", "mpc")
+        np.all(c.basins[k].converged[c.basins["open"].converged])
+        for c in comps
+        for k in ("gated-lqr", "mpc")
     )
     best = max(
         (min(c.summary()[f"fraction_of_controllable_{k}"] for c in comps), k)
@@ -187,32 +228,19 @@ def fig_basin(ctx: FigureContext) -> FigureOutput:
     numbers["gated_and_mpc_never_shrink"] = bool(never_shrinks)
     note = (
         f"Slices ±2× the stability limits, {grid}×{grid} grid, convergence to ‖δq‖ < "
-        f"{comps[0].tol:g} within 400 steps. First slice (hip angle, stance rate): areas "
-        f"open {s0['basin_area_open']:.3g}, controllable (K = 2 corrective steps over "
-        f"{s0['n_inputs_searched']} admissible amplitudes, then the gated LQR; an inner "
-        f"approximation) {s0['basin_area_controllable']:.3g}, LQR ±3 V "
-        f"{s0['basin_area_lqr']:.3g}, gated LQR {s0['basin_area_gated_lqr']:.3g}, receding "
-        f"horizon {s0['basin_area_mpc']:.3g}. The best controller ({best[1]}) reaches "
-        f"{100 * best[0]:.0f} % of the controllable area on every slice shown. The "
-        f"controllable basin is barely larger than the open-loop one: of the "
-        f"{s0['n_outside_controllable']} starts outside it, {s0['n_first_step_falls']} fall "
-        "within the first step under every amplitude of a 9-level admissible set, so no "
-        "per-step law (which can only choose that step's amplitude) can save them; the "
-        "actuator gives ≈1 % of the gravity torque. "
-        + " ".join(
-            f"{k}: "
-            + (
-                "never smaller than the open loop"
-                if all(c.basins[k].area >= c.basins["open"].area for c in comps)
-                else "smaller than the open loop on "
-                + ", ".join(
-                    f"slice {n + 1}"
-                    for n, c in enumerate(comps)
-                    if c.basins[k].area < c.basins["open"].area
-                )
-            )
-            + "."
-            for k in ("gated-lqr", "mpc")
+        f"{comps[0].tol:g} within 400 steps; controllable basin: K corrective steps over "
+        "the admissible inputs (amplitudes −3, −2.5, 0, 3 V; with two inputs also the "
+        "switching angles −0.04, 0, 0.04 rad), then the gated LQR (an inner approximation); "
+        "receding horizon: H = K corrective steps over the same inputs, then the gated LQR "
+        "or the LQR, earliest arrival in the gait neighbourhood. "
+        + " ".join(lines)
+        + f" The best controller ({best[1]}) reaches {100 * best[0]:.0f} % of the "
+        "controllable area on every slice shown. "
+        + (
+            "The gated LQR and the receding horizon contain the open-loop basin on every "
+            "slice (point by point)."
+            if never_shrinks
+            else "A controller loses an open-loop start on some slice (see the numbers)."
         )
         + " The ungated LQR's saturated corrections far from the gait lose starts "
         "(docs/poincare.md §4)."

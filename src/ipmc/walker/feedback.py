@@ -241,20 +241,55 @@ class FeedbackDesign:
         horizon: int = 2,
         levels: int = 5,
         gate: pc.GatedFeedback | None = None,
+        tol: float = 1e-3,
+        lookahead: int = 400,
+        replan_every: int = 1,
     ) -> pc.RecedingHorizon:
         """Receding-horizon control on the nonlinear stride map, warm-started from the LQR.
 
-        Candidates at each lookahead step: ``levels`` amplitudes evenly spread over the
+        Candidates at each corrective step: ``levels`` amplitudes evenly spread over the
         controller's limits plus u* (and, with two inputs, ``levels`` switching angles over
-        ``angle_range`` plus the nominal one, in all combinations). Q, R and the terminal
-        weight S are the LQR's. See :class:`ipmc.poincare.RecedingHorizon`.
+        ``angle_range`` plus the nominal one, in all combinations) — the input set
+        :func:`compare_basins` searches for the controllable basin. The target set is
+        ‖δq‖₂ < ``tol`` on the chapter's three components (the basins' criterion); plans are
+        simulated up to ``lookahead`` steps and searched again every ``replan_every`` steps;
+        the tail policies are ``gate`` (when given) and the LQR; Q, R and S of the tie-break
+        cost are the LQR's. See :class:`ipmc.poincare.RecedingHorizon` (its basin contains the
+        open-loop basin on the nominal map).
 
         Examples
         --------
         >>> d = design_feedback(chapter_experimental_map(), limit_steps=3)
         >>> mpc = d.receding_horizon(horizon=1, levels=3)
-        >>> mpc.candidates.shape
-        (4, 1)
+        >>> mpc.candidates.shape, mpc.n_plans
+        ((4, 1), 6)
+        """
+        check_int("levels", levels, 2)
+        return pc.RecedingHorizon(
+            pmap=self.stride_map,
+            warm_start=self.controller,
+            S=self.S,
+            Q=self.Q,
+            R=self.R,
+            candidates=self.input_set(levels),
+            horizon=horizon,
+            gate=gate,
+            tol=tol,
+            components=CHAPTER_COMPONENTS,
+            lookahead=lookahead,
+            replan_every=replan_every,
+        )
+
+    def input_set(self, levels: int = 3) -> np.ndarray:
+        """Admissible inputs: ``levels`` per input over the controller's limits, plus u*.
+
+        Shape (L, m), all combinations with two inputs (amplitude [V], switching angle [rad]).
+
+        Examples
+        --------
+        >>> d = design_feedback(chapter_experimental_map(), limit_steps=3)
+        >>> d.input_set(3).ravel().tolist()
+        [-3.0, -2.5, 0.0, 3.0]
         """
         check_int("levels", levels, 2)
         c = self.controller
@@ -264,17 +299,7 @@ class FeedbackDesign:
             np.unique(np.append(np.linspace(lo[k], hi[k], levels), self.fixed.u[k]))
             for k in range(self.n_inputs)
         ]
-        cand = pc._input_grid(axes)
-        return pc.RecedingHorizon(
-            pmap=self.stride_map,
-            warm_start=c,
-            S=self.S,
-            Q=self.Q,
-            R=self.R,
-            candidates=cand,
-            horizon=horizon,
-            gate=gate,
-        )
+        return pc._input_grid(axes)
 
     def with_limits(
         self, du_max: float | None = None, *, u_min: float | None = None, u_max: float | None = None
@@ -762,6 +787,7 @@ def compare_basins(
     depth: int = 2,
     levels: int = 3,
     horizon: int = 2,
+    replan_every: int = 5,
     executor: str | None = None,
     scheduler: str | None = None,
     store: str | None = None,
@@ -805,7 +831,11 @@ def compare_basins(
     levels : int
         Input levels per input of the controllable-basin search and the receding horizon.
     horizon : int
-        Lookahead steps of the receding-horizon controller.
+        Corrective steps H of the receding-horizon controller (with ``horizon`` ≥ ``depth``
+        its basin contains the controllable basin on the nominal map).
+    replan_every : int
+        The receding-horizon controller searches for an earlier-arriving plan every this many
+        steps (1: every step; the never-shrinking property holds for every value).
     executor, scheduler : str, optional
         Sweep engine executor / Dask scheduler (see :func:`ipmc.poincare.basin`).
     store : str, optional
@@ -863,15 +893,7 @@ def compare_basins(
     gate = None
     if controllable or any(c in ("gated-lqr", "mpc") for c in controllers):
         gate = design.gated()
-    c = design.controller
-    lo = np.broadcast_to(np.asarray(c.u_min, dtype=float), (design.n_inputs,))
-    hi = np.broadcast_to(np.asarray(c.u_max, dtype=float), (design.n_inputs,))
-    U = pc._input_grid(
-        [
-            np.unique(np.append(np.linspace(lo[k], hi[k], levels), design.fixed.u[k]))
-            for k in range(design.n_inputs)
-        ]
-    )
+    U = design.input_set(levels)
     if controllable:
         basins["controllable"] = pc.controllable_basin(
             plant,
@@ -887,7 +909,14 @@ def compare_basins(
     laws = {
         "lqr": lambda: design.controller,
         "gated-lqr": lambda: gate,
-        "mpc": lambda: design.receding_horizon(horizon=horizon, levels=levels, gate=gate),
+        "mpc": lambda: design.receding_horizon(
+            horizon=horizon,
+            levels=levels,
+            gate=gate,
+            tol=tol,
+            lookahead=n_steps,
+            replan_every=replan_every,
+        ),
     }
     for name in controllers:
         basins[name] = pc.basin(
