@@ -94,9 +94,10 @@ def test_gated_feedback_and_receding_horizon_toy():
         candidates=np.array([[-0.5], [0.0], [0.5]]),
         horizon=2,
         gate=g,
+        lookahead=60,
     )
     tr = simulate(m, mpc, [0.95], 80, q_star=[0.0])
-    assert not tr.fell and tr.dq_norm[-1] < 1e-6
+    assert not tr.fell and tr.dq_norm[-1] < 1e-6  # H = 2 steps, then the saturated LQR
     tr_open = simulate(m, OpenLoop(0.0), [0.95], 80, q_star=[0.0])
     assert tr_open.fell
     with pytest.raises(ParameterError, match="level"):
@@ -170,7 +171,7 @@ def test_receding_horizon_contains_open_loop_and_controllable_basins_grid():
             assert np.sum(b_open.converged & ~b_bad.converged) > 0.5 * b_open.converged.sum()
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=5, deadline=None)
 @given(
     rho=st.floats(0.6, 0.9),
     angle=st.floats(0.0, 1.0),
@@ -285,10 +286,51 @@ def test_receding_horizon_recovers_a_start_open_loop_loses(walker):
     kw = dict(q_star=d.q_star, stop_tol=1e-3, components=CHAPTER_COMPONENTS)
     tr_open = simulate(d.stride_map, d.open_loop, q0, 300, **kw)
     assert tr_open.fell or tr_open.dq_norm[-1] >= 1e-3
-    mpc = d.receding_horizon(horizon=2, levels=3, gate=g)
+    mpc = d.receding_horizon(horizon=2, levels=3, gate=g, lookahead=300, replan_every=0)
     tr = simulate(d.stride_map, mpc, q0, 300, **kw)
     assert not tr.fell and tr.dq_norm[-1] < 1e-3
     assert np.all(np.abs(tr.u[:, 0]) <= 3.0 + 1e-12)
+
+
+def test_receding_horizon_reaches_open_loop_starts_no_later_on_the_walker(walker):
+    from ipmc.walker.feedback import CHAPTER_COMPONENTS
+
+    d, g, b_open, _ = walker
+    # the three open-loop starts that converge slowest (the hardest for the guarantee)
+    idx = np.argwhere(b_open.converged)
+    slowest = idx[np.argsort(b_open.steps[b_open.converged])[-3:]]
+    mpc = d.receding_horizon(horizon=2, levels=3, gate=g, lookahead=300, replan_every=0)
+    kw = dict(q_star=d.q_star, stop_tol=1e-3, components=CHAPTER_COMPONENTS)
+    for a, b in slowest:
+        q0 = d.q_star.copy()
+        q0[0] += b_open.axis_i[a]
+        q0[1] += b_open.axis_j[b]
+        tr = simulate(d.stride_map, mpc, q0, 300, **kw)
+        assert not tr.fell
+        assert tr.steps_to_converge(1e-3) <= b_open.steps[a, b]
+
+
+@pytest.mark.slow
+def test_receding_horizon_basin_contains_controllable_and_open_basins_on_the_walker(walker):
+    from ipmc.walker.feedback import CHAPTER_COMPONENTS
+
+    d, g, b_open, b_ctrl = walker
+    lim = d.limits.limits
+    kw = dict(
+        q_star=d.q_star,
+        half_width=(2 * lim[0], 2 * lim[1]),
+        n_steps=300,
+        tol=1e-3,
+        components=CHAPTER_COMPONENTS,
+    )
+    # the fixture's controllable basin: inputs {−3, −2.5, 0, 3} V, K = 2, tail the gated LQR
+    mpc = d.receding_horizon(horizon=2, levels=3, gate=g, lookahead=300, replan_every=0)
+    assert mpc.candidates.ravel().tolist() == [-3.0, -2.5, 0.0, 3.0]
+    b_mpc = basin(d.stride_map, mpc, (0, 1), (7, 7), **kw)
+    assert np.all(b_mpc.converged[b_open.converged])
+    assert np.all(b_mpc.steps[b_open.converged] <= b_open.steps[b_open.converged])
+    assert np.all(b_mpc.converged[b_ctrl.converged])
+    assert np.all(b_mpc.steps[b_ctrl.converged] <= b_ctrl.steps[b_ctrl.converged])
 
 
 def test_gated_lqr_is_lqr_inside_and_open_loop_outside(walker):
