@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ipmc import poincare as pc
-from ipmc.errors import ParameterError
+from ipmc.errors import DataError, ParameterError
 from ipmc.poincare import (
     GatedFeedback,
     LinearFeedback,
@@ -171,7 +171,7 @@ def test_receding_horizon_contains_open_loop_and_controllable_basins_grid():
             assert np.sum(b_open.converged & ~b_bad.converged) > 0.5 * b_open.converged.sum()
 
 
-@settings(max_examples=5, deadline=None)
+@settings(max_examples=5, deadline=None, derandomize=True)
 @given(
     rho=st.floats(0.6, 0.9),
     angle=st.floats(0.0, 1.0),
@@ -376,3 +376,130 @@ def test_two_input_gamma_against_switching_angle_finite_difference():
         from ipmc.walker import Passive, WalkerParams
 
         StrideMap(WalkerParams.goswami(), None, Passive(), inputs="amplitude+angle")
+
+
+# --------------------------------------------------------------------------------------------
+# the gate's level against closed forms; the controller's memory (fast, for mutation runs)
+# --------------------------------------------------------------------------------------------
+def _scalar_lqr(a=1.5, u_max=0.5, fall=None):
+    m = LinearReturnMap(np.array([[a]]), np.array([[1.0]]), fall_radius=fall)
+    K, S, _ = dlqr(m.Phi, m.Gamma, np.eye(1), 1.0)
+    lo, hi = (None, None) if u_max is None else (-u_max, u_max)
+    return m, K, S, LinearFeedback(K=K, q_star=[0.0], u_star=0.0, u_min=lo, u_max=hi)
+
+
+def test_gate_level_closed_forms():
+    m, K, S, lqr = _scalar_lqr()
+    # saturation: c_sat = (u_max / K)² S; three doublings from c_sat / 2³ all pass, so the
+    # search ends at c_sat / 2 without bisecting (every level below c_sat is valid here)
+    c_sat = (0.5 / K[0, 0]) ** 2 * S[0, 0]
+    g = pc.gate_feedback(m, lqr, S, n_samples=3, max_doublings=3, bisections=0)
+    assert g.level == pytest.approx(c_sat / 2, rel=1e-12)
+    g4 = pc.gate_feedback(m, lqr, S, n_samples=3, max_doublings=40, bisections=0)
+    # 20 doublings from c_sat / 2²⁰ reach c_sat itself (the input just at its limit is
+    # admissible); the next doubling passes c_sat, and no bisection is asked for
+    assert g4.level == pytest.approx(c_sat, rel=1e-12)
+    # falls instead of saturation: no input limits, q falls when |q⁺| > 1; the closed loop
+    # q⁺ = (a − K) q leaves first from the ellipsoid's edge: |q| ≤ 1/(a − K)
+    m2, K2, S2, lqr2 = _scalar_lqr(a=1.5, u_max=None, fall=1.0)
+    g2 = pc.gate_feedback(m2, lqr2, S2, n_samples=3, bisections=12)
+    q_edge = np.sqrt(g2.level / S2[0, 0])
+    assert q_edge == pytest.approx(1.0 / (1.5 - K2[0, 0]), rel=2e-3)
+    assert q_edge <= 1.0 / (1.5 - K2[0, 0])
+    # a fall radius that even the closed loop's first step at the smallest level violates
+    m3, K3, S3, lqr3 = _scalar_lqr(a=1.5, u_max=0.5, fall=1e-9)
+    assert pc.gate_feedback(m3, lqr3, S3, n_samples=2).level == 0.0
+    for kw in ({"n_samples": 0}, {"n_steps": 0}, {"max_doublings": 0}, {"bisections": -1}):
+        with pytest.raises(ParameterError):
+            pc.gate_feedback(m, lqr, S, **kw)
+
+
+def test_gated_feedback_switches_at_its_level():
+    _, K, S, lqr = _scalar_lqr()
+    q_in, q_edge, q_out = np.array([0.1]), np.array([0.2]), np.array([0.2 + 1e-9])
+    g = GatedFeedback(feedback=lqr, S=S, level=float(q_edge @ S @ q_edge))  # |q| ≤ 0.2
+    assert g.active(q_edge) and not g.active(q_out)
+    assert g(q_in, 0) == pytest.approx(-K[0, 0] * 0.1)
+    assert g(q_out, 0).tolist() == [0.0]
+    g0 = GatedFeedback(feedback=lqr, S=S, level=0.0)  # a zero level is allowed: q* only
+    assert g0.active(np.array([0.0])) and not g0.active(np.array([1e-12]))
+    assert g.q_star.tolist() == [0.0] and g.u_star.tolist() == [0.0]
+    with pytest.raises(DataError, match="S"):
+        GatedFeedback(feedback=lqr, S=np.eye(2), level=1.0)
+    with pytest.raises(ParameterError, match="level"):
+        GatedFeedback(feedback=lqr, S=S, level=-1.0)
+
+
+def test_receding_horizon_memory_and_target_components(monkeypatch):
+    m = _spiral(0.8, 0.8, 1.0)
+    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    rh, C = _mpc(m, K, 0.4, replan_every=0)
+    q0 = np.array([0.9, -0.6])
+    u0 = rh(q0, 0)
+    q1 = m.step(q0, u0)
+    inputs, steps = rh.plan(q0)
+    assert np.array_equal(u0, inputs[0])
+    # the remembered plan is keyed by the predicted next state and holds the rest of the plan
+    assert set(rh._memory) == {pc._memory_key(q1)}
+    feasible, rest, states = rh._memory[pc._memory_key(q1)]
+    assert feasible and np.array_equal(rest, inputs[1:]) and np.allclose(states[0], q1, atol=1e-14)
+    # k > 0 follows a remembered plan; k = 0 (a new run) ignores it
+    fake = (True, np.array([[0.123], [0.0]]), np.vstack([q1, q1]))
+    rh._memory[pc._memory_key(q1)] = fake
+    assert rh(q1, 1).tolist() == [0.123]
+    rh._memory[pc._memory_key(q1)] = fake
+    assert rh(q1, 0).tolist() != [0.123]
+    # without a feasible plan the open loop is applied and remembered along its path: the
+    # unstable mode q1⁺ = 1.05 q1 is not reachable by u, so no plan exists, and the open loop
+    # survives 14 steps (0.5 · 1.05^k > 1 first at k = 15; the 15th step falls)
+    mu = LinearReturnMap(np.diag([1.05, 0.5]), np.array([[0.0], [1.0]]), fall_radius=1.0)
+    lqr_u = LinearFeedback(K=[[0.0, 0.3]], q_star=[0.0, 0.0], u_star=0.0, u_min=-1, u_max=1)
+    ru = RecedingHorizon(
+        pmap=mu,
+        warm_start=lqr_u,
+        S=np.eye(2),
+        Q=np.eye(2),
+        R=np.eye(1),
+        candidates=C,
+        tol=1e-2,
+        lookahead=60,
+        horizon=1,
+    )
+    far = np.array([0.5, 0.0])
+    assert ru.plan(far)[1] is None
+    assert ru(far, 0).tolist() == [0.0]
+    feasible, rest, states = ru._memory[pc._memory_key(mu.step(far, 0.0))]
+    # 15 inputs (the 15th falls) minus the one applied
+    assert not feasible and rest.shape == (14, 1) and not np.any(rest)
+    n_search = []
+    orig = RecedingHorizon._search
+    monkeypatch.setattr(
+        RecedingHorizon, "_search", lambda self, q, n: n_search.append(n) or orig(self, q, n)
+    )
+    tr = simulate(mu, ru, far, 40, q_star=[0.0, 0.0])
+    assert tr.fell and tr.fell_at_step == 14 and n_search == [60]  # one search, then u*
+    monkeypatch.undo()
+    # the memory is bounded
+    monkeypatch.setattr(pc, "_MEMORY_LIMIT", 1)
+    rh._memory.clear()
+    rh._memory[b"x"] = fake
+    rh(q0, 0)
+    assert len(rh._memory) == 1 and b"x" not in rh._memory
+    # the target set on chosen components; matrices given as lists / scalars are converted
+    rc = RecedingHorizon(
+        pmap=m,
+        warm_start=rh.warm_start,
+        S=[[1.0, 0.0], [0.0, 1.0]],
+        Q=np.eye(2),
+        R=1.0,
+        candidates=C,
+        tol=1e-2,
+        components=[0],
+        lookahead=60,
+    )
+    assert rc.R.shape == (1, 1) and isinstance(rc.S, np.ndarray) and rc.components == (0,)
+    assert rc.in_target(np.array([0.001, 0.5])) and not rh.in_target(np.array([0.001, 0.5]))
+    assert rc.plan(q0)[1] <= steps
+    # in T the first tail policy (the gated LQR) acts
+    q_t = np.array([0.004, 0.0])
+    assert np.array_equal(rh(q_t, 3), rh.tails[0](q_t, 3))

@@ -1849,6 +1849,12 @@ _MEMORY_LIMIT = 4096
 """Stored plans a :class:`RecedingHorizon` keeps before it forgets them all (memory bound)."""
 
 
+def _memory_key(q: np.ndarray) -> bytes:
+    """A state's key in the plan memory: rounded to 1e-12 (the batch and the single-step
+    paths of a map may differ in the last bit), with −0 and +0 made equal."""
+    return (np.round(q, 12) + 0.0).tobytes()
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RecedingHorizon:
     """Receding-horizon control on the nonlinear return map that never loses an open-loop start.
@@ -1866,7 +1872,7 @@ class RecedingHorizon:
 
     Each plan is simulated for at most ``lookahead`` steps; ties in the arrival step are
     broken by the LQR cost Σ (δqᵀQδq + δuᵀRδu) + δq_τᵀ S δq_τ of the plan. The chosen plan is
-    remembered (keyed by the state it predicts for the next step) and followed, shifted by
+    remembered (keyed by the state it predicts for the next step, to 1e-12) and followed, shifted by
     one step; every ``replan_every`` steps the controller searches F again and replaces it
     only by a plan that arrives strictly earlier. Without any plan that arrives within
     ``lookahead`` steps it applies u* (the open loop) and stays open loop along the
@@ -2032,8 +2038,8 @@ class RecedingHorizon:
 
         Returns (True, inputs (τ, m), states (τ+1, n)) of the earliest-arriving plan (the
         tie-break cost decides between plans arriving at the same step), or (False, inputs,
-        states) of the open-loop continuation up to its last state before a fall (or to
-        ``max_steps``) when no plan arrives.
+        states) of the open-loop continuation (its states up to the last one before a fall, its
+        inputs up to the falling step; or ``max_steps`` of both) when no plan arrives.
         """
         qs, us = self.q_star, self.u_star
         P, depth, tail_of = self._family()
@@ -2081,7 +2087,9 @@ class RecedingHorizon:
                 total = J[arrived] + _quad(X[arrived] - qs, self.S)
                 b = int(arrived[int(np.argmin(total))])
                 return True, U_hist[b, : t + 1].copy(), X_hist[b, : t + 2].copy()
-        return False, U_hist[0, :ol_steps].copy(), X_hist[0, : ol_steps + 1].copy()
+        # the open-loop path: its inputs up to and including the step that falls (if any)
+        n_in = min(ol_steps + 1, max_steps)
+        return False, U_hist[0, :n_in].copy(), X_hist[0, : ol_steps + 1].copy()
 
     def plan(self, q: np.ndarray) -> tuple[np.ndarray, int | None]:
         """The earliest-arriving plan from ``q`` (no memory): inputs (τ, m) and τ.
@@ -2101,7 +2109,7 @@ class RecedingHorizon:
         q = np.asarray(q, dtype=float)
         if self.in_target(q):
             return _u_vec(self.tails[0](q, k)).copy()
-        stored = self._memory.pop(q.tobytes(), None)
+        stored = self._memory.pop(_memory_key(q), None)
         if k == 0:
             stored = None  # a new run: decide from the state alone
         if stored is None:
@@ -2118,7 +2126,7 @@ class RecedingHorizon:
         if inputs.shape[0] > 1:
             if len(self._memory) >= _MEMORY_LIMIT:
                 self._memory.clear()
-            self._memory[states[1].tobytes()] = (feasible, inputs[1:], states[1:])
+            self._memory[_memory_key(states[1])] = (feasible, inputs[1:], states[1:])
         return inputs[0].copy()
 
 
