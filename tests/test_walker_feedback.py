@@ -203,11 +203,18 @@ def test_figures_quick(tmp_path):
     assert cols | {"converged_gated_lqr", "converged_mpc"} <= set(db.columns)
     n = rec.numbers
     g = n["grid"]
-    assert len(db) == g * g  # quick: one slice
+    assert len(db) == 2 * g * g  # quick: one slice with the amplitude, one with both inputs
+    assert sorted(db["inputs"].unique()) == ["amplitude", "amplitude+angle"]
     tag = "hip_angle_stance_rate"
-    assert n[f"basin_fraction_lqr__{tag}"] == pytest.approx(db["converged_lqr"].mean())
-    # the controllable basin contains the open loop's (by construction, checked on the table)
+    one = db[db["inputs"] == "amplitude"]
+    assert n[f"basin_fraction_lqr__{tag}"] == pytest.approx(one["converged_lqr"].mean())
+    # the controllable basin contains the open loop's (by construction, checked on the table);
+    # the receding horizon (H = K, same inputs) contains both, point by point, on both rows —
+    # the never-shrinking property on the walker's exact map
     assert (db["converged_controllable"] >= db["converged_open"]).all()
+    assert (db["converged_mpc"] >= db["converged_controllable"]).all()
+    assert n["mpc_contains_open_pointwise"] and n["mpc_contains_controllable_pointwise"]
+    assert n["gated_and_mpc_never_shrink"] is True  # areas ≥ the open loop's
     assert n[f"n_first_step_falls__{tag}"] <= n[f"n_outside_controllable__{tag}"]
 
 

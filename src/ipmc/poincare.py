@@ -1264,9 +1264,13 @@ class Basin:
 
         if ax is None:
             _, ax = plt.subplots()
+        from matplotlib.colors import ListedColormap
+
+        # colour-blind safe (Okabe–Ito): falls vermillion, neither light grey, converges blue
+        cmap = ListedColormap(["#D55E00", "#DDDDDD", "#0072B2"])
         code = np.where(self.converged, 2, np.where(self.fell, 0, 1))
         ax.pcolormesh(
-            self.axis_j, self.axis_i, code, shading="nearest", vmin=0, vmax=2, cmap="RdYlGn", **kw
+            self.axis_j, self.axis_i, code, shading="nearest", vmin=0, vmax=2, cmap=cmap, **kw
         )
         ni, nj = (self.state_names[k] for k in self.slice)
         ax.set_xlabel(f"δ {nj}")

@@ -109,7 +109,8 @@ def gait_control(
         "--controller",
         help="Controller(s) whose basins are computed (repeatable or comma-separated): "
         "lqr, gated-lqr (LQR only inside its sampled validity region), mpc (receding horizon "
-        "on the nonlinear stride map).",
+        "on the nonlinear stride map; its basin contains the open-loop and the controllable "
+        "basin).",
     ),
     inputs: str = typer.Option(
         "amplitude",
@@ -117,7 +118,11 @@ def gait_control(
         help="Per-step inputs: amplitude, or amplitude+angle (the switching angle too).",
     ),
     depth: int = typer.Option(
-        2, "--depth", min=0, help="Corrective steps searched for the controllable basin."
+        2,
+        "--depth",
+        min=0,
+        help="Corrective steps K searched for the controllable basin, and the receding "
+        "horizon's corrective steps H = max(K, 1).",
     ),
     workers: int | None = typer.Option(
         None, "--workers", min=1, help="Worker processes of the basin sweep (default: serial)."

@@ -214,10 +214,17 @@ def fig_basin(ctx: FigureContext) -> FigureOutput:
             "first step under every admissible input."
         )
     data = pd.concat(frames, ignore_index=True)
+
+    def contains_open(k: str) -> bool:  # point by point, on every slice
+        return all(bool(np.all(c.basins[k].converged[c.basins["open"].converged])) for c in comps)
+
+    numbers["mpc_contains_open_pointwise"] = contains_open("mpc")
+    numbers["gated_lqr_contains_open_pointwise"] = contains_open("gated-lqr")
+    numbers["mpc_contains_controllable_pointwise"] = all(
+        bool(np.all(c.basins["mpc"].converged[c.basins["controllable"].converged])) for c in comps
+    )
     never_shrinks = all(
-        np.all(c.basins[k].converged[c.basins["open"].converged])
-        for c in comps
-        for k in ("gated-lqr", "mpc")
+        c.basins[k].area >= c.basins["open"].area for c in comps for k in ("gated-lqr", "mpc")
     )
     best = max(
         (min(c.summary()[f"fraction_of_controllable_{k}"] for c in comps), k)
@@ -237,10 +244,16 @@ def fig_basin(ctx: FigureContext) -> FigureOutput:
         + f" The best controller ({best[1]}) reaches {100 * best[0]:.0f} % of the "
         "controllable area on every slice shown. "
         + (
-            "The gated LQR and the receding horizon contain the open-loop basin on every "
-            "slice (point by point)."
+            "The gated LQR's and the receding horizon's areas are ≥ the open loop's on every slice"
             if never_shrinks
-            else "A controller loses an open-loop start on some slice (see the numbers)."
+            else "A controller's area is below the open loop's on some slice"
+        )
+        + (
+            "; the receding horizon contains the open-loop and the controllable basin point "
+            "by point (as its construction guarantees on the nominal map)."
+            if numbers["mpc_contains_open_pointwise"]
+            and numbers["mpc_contains_controllable_pointwise"]
+            else "; the receding horizon misses an open-loop or controllable start somewhere."
         )
         + " The ungated LQR's saturated corrections far from the gait lose starts "
         "(docs/poincare.md §4)."

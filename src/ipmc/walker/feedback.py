@@ -1095,7 +1095,9 @@ def gait_control_study(
     controllers : sequence of str
         Controllers compared in the basins (:data:`CONTROLLERS`).
     depth : int
-        Corrective steps of the controllable-basin search.
+        Corrective steps K of the controllable-basin search; the receding horizon uses
+        H = max(K, 1) corrective steps over the same inputs (so its basin contains the
+        controllable one).
     workers, executor, scheduler, store
         Sweep engine settings of the basins (see :func:`compare_basins`).
 
@@ -1124,6 +1126,7 @@ def gait_control_study(
             plant=plant,
             controllers=tuple(controllers),
             depth=depth,
+            horizon=max(depth, 1),
             workers=workers,
             executor=executor,
             scheduler=scheduler,
