@@ -1876,8 +1876,8 @@ class RecedingHorizon:
 
     Each plan is simulated for at most ``lookahead`` steps; ties in the arrival step are
     broken by the LQR cost Σ (δqᵀQδq + δuᵀRδu) + δq_τᵀ S δq_τ of the plan. The chosen plan is
-    remembered (keyed by the state it predicts for the next step, to 1e-12) and followed, shifted by
-    one step; every ``replan_every`` steps the controller searches F again and replaces it
+    remembered (keyed by the state it predicts for the next step, to 1e-12) and followed,
+    shifted by one step; every ``replan_every`` steps the controller searches F again and replaces it
     only by a plan that arrives strictly earlier. Without any plan that arrives within
     ``lookahead`` steps it applies u* (the open loop) and stays open loop along the
     predicted open-loop path (the plans of F there are shifts of plans that already failed,
