@@ -381,11 +381,16 @@ def test_two_input_gamma_against_switching_angle_finite_difference():
 # --------------------------------------------------------------------------------------------
 # the gate's level against closed forms; the controller's memory (fast, for mutation runs)
 # --------------------------------------------------------------------------------------------
+Q0, U0 = 0.7, 0.2  # a fixed point away from the origin (catches sign errors in q − q*)
+
+
 def _scalar_lqr(a=1.5, u_max=0.5, fall=None):
-    m = LinearReturnMap(np.array([[a]]), np.array([[1.0]]), fall_radius=fall)
+    m = LinearReturnMap(
+        np.array([[a]]), np.array([[1.0]]), q_star=[Q0], u_star=U0, fall_radius=fall
+    )
     K, S, _ = dlqr(m.Phi, m.Gamma, np.eye(1), 1.0)
-    lo, hi = (None, None) if u_max is None else (-u_max, u_max)
-    return m, K, S, LinearFeedback(K=K, q_star=[0.0], u_star=0.0, u_min=lo, u_max=hi)
+    lo, hi = (None, None) if u_max is None else (U0 - u_max, U0 + u_max)
+    return m, K, S, LinearFeedback(K=K, q_star=[Q0], u_star=U0, u_min=lo, u_max=hi)
 
 
 def test_gate_level_closed_forms():
@@ -416,14 +421,15 @@ def test_gate_level_closed_forms():
 
 def test_gated_feedback_switches_at_its_level():
     _, K, S, lqr = _scalar_lqr()
-    q_in, q_edge, q_out = np.array([0.1]), np.array([0.2]), np.array([0.2 + 1e-9])
-    g = GatedFeedback(feedback=lqr, S=S, level=float(q_edge @ S @ q_edge))  # |q| ≤ 0.2
+    d_edge = np.array([0.2])
+    g = GatedFeedback(feedback=lqr, S=S, level=float(d_edge @ S @ d_edge))  # |δq| ≤ 0.2
+    q_in, q_edge, q_out = Q0 + np.array([0.1]), Q0 + d_edge, Q0 + np.array([0.2 + 1e-9])
     assert g.active(q_edge) and not g.active(q_out)
-    assert g(q_in, 0) == pytest.approx(-K[0, 0] * 0.1)
-    assert g(q_out, 0).tolist() == [0.0]
+    assert g(q_in, 0) == pytest.approx(U0 - K[0, 0] * 0.1)
+    assert g(q_out, 0).tolist() == [U0]
     g0 = GatedFeedback(feedback=lqr, S=S, level=0.0)  # a zero level is allowed: q* only
-    assert g0.active(np.array([0.0])) and not g0.active(np.array([1e-12]))
-    assert g.q_star.tolist() == [0.0] and g.u_star.tolist() == [0.0]
+    assert g0.active(np.array([Q0])) and not g0.active(np.array([Q0 + 1e-12]))
+    assert g.q_star.tolist() == [Q0] and g.u_star.tolist() == [U0]
     with pytest.raises(DataError, match="S"):
         GatedFeedback(feedback=lqr, S=np.eye(2), level=1.0)
     with pytest.raises(ParameterError, match="level"):
@@ -503,3 +509,68 @@ def test_receding_horizon_memory_and_target_components(monkeypatch):
     # in T the first tail policy (the gated LQR) acts
     q_t = np.array([0.004, 0.0])
     assert np.array_equal(rh(q_t, 3), rh.tails[0](q_t, 3))
+
+
+class _StepOnly:
+    """The same map without ``step_many``: the point-by-point path of every search."""
+
+    def __init__(self, m):
+        self.m, self.state_names = m, m.state_names
+
+    def step(self, q, u=None):
+        return self.m.step(q, u)
+
+
+def test_searches_without_a_batch_map_match_the_batch_path():
+    m = _spiral(0.8, 0.8, 1.0)
+    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    rh, C = _mpc(m, K, 0.4, replan_every=0)
+    from dataclasses import replace
+
+    rh1 = replace(rh, pmap=_StepOnly(m))
+    kw = dict(q_star=[0.0, 0.0], half_width=(1.4, 1.4), n_steps=60, tol=1e-2)
+    b = basin(m, rh, (0, 1), (5, 5), **kw)
+    b1 = basin(_StepOnly(m), rh1, (0, 1), (5, 5), **kw)
+    assert np.array_equal(b.converged, b1.converged) and np.array_equal(b.fell, b1.fell)
+    assert np.array_equal(b.steps, b1.steps)
+    ck = dict(kw, u_star=0.0, inputs=C, depth=2, tail=rh.tails[0])
+    c = controllable_basin(m, (0, 1), (5, 5), **ck)
+    c1 = controllable_basin(_StepOnly(m), (0, 1), (5, 5), **ck)
+    assert np.array_equal(c.converged, c1.converged) and np.array_equal(c.steps, c1.steps)
+    assert c.converged.sum() > basin(m, OpenLoop(0.0), (0, 1), (5, 5), **kw).converged.sum()
+    # the search's plan starts at q and its states follow the map under its inputs
+    ok, inputs, states = rh._search(np.array([0.9, -0.6]), 60)
+    assert ok and states[0].tolist() == [0.9, -0.6] and states.shape[0] == inputs.shape[0] + 1
+    assert np.allclose(m.step(states[0], inputs[0]), states[1], atol=1e-15)
+
+
+def test_controllable_basin_with_no_steps_left_for_the_tail():
+    # n_steps = depth = 1: a start is in X_1 iff one input puts it in T (|q⁺| < tol) or the
+    # open loop does; q⁺ = 0.9 q + u on q1, q2 = 0 stays 0
+    m = _toy()
+    xs = np.linspace(-1.0, 1.0, 21)
+    U = np.array([-0.5, 0.0, 0.5])
+    kw = dict(q_star=[0, 0], half_width=(1.0, 0.01), n_steps=1, tol=0.15)
+    b = controllable_basin(m, (0, 1), (21, 1), u_star=0.0, inputs=U, depth=1, **kw)
+    want = np.array([np.any(np.abs(0.9 * x + U) < 0.15) for x in xs])
+    assert b.converged[:, 0].tolist() == want.tolist()
+    assert b.steps[b.converged].tolist() == np.where(np.abs(xs) < 0.15, 0, 1)[want].tolist()
+
+
+def test_receding_horizon_defaults_and_matrix_checks():
+    m = _spiral(0.8, 0.8, 1.0)
+    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
+    lqr = LinearFeedback(K=K, q_star=[0.0, 0.0], u_star=0.0, u_min=-0.4, u_max=0.4)
+    kw = dict(pmap=m, warm_start=lqr, Q=np.eye(2), R=np.eye(1), candidates=[[-0.4], [0.4]])
+    rh = RecedingHorizon(S=np.eye(2), **kw)
+    # the default target is the basin's default criterion; H = 2; every step re-planned
+    import inspect
+
+    basin_defaults = inspect.signature(basin).parameters
+    assert rh.tol == basin_defaults["tol"].default and rh.components is None
+    assert rh.horizon == 2 and rh.replan_every == 1 and rh.lookahead == 400
+    assert rh.tails == (lqr,)
+    with pytest.raises(DataError, match="S must be"):
+        RecedingHorizon(S=np.eye(3), **kw)
+    with pytest.raises(DataError, match="candidates"):
+        RecedingHorizon(S=np.eye(2), **{**kw, "candidates": np.zeros((0, 1))})
