@@ -574,3 +574,31 @@ def test_receding_horizon_defaults_and_matrix_checks():
         RecedingHorizon(S=np.eye(3), **kw)
     with pytest.raises(DataError, match="candidates"):
         RecedingHorizon(S=np.eye(2), **{**kw, "candidates": np.zeros((0, 1))})
+
+
+class _OneSidedFall:
+    """q⁺ = q* + a δq + δu (scalar), falling only when δq⁺ > r (an asymmetric map)."""
+
+    state_names = ("q1",)
+
+    def __init__(self, a, r):
+        self.a, self.r = a, r
+
+    def step(self, q, u=None):
+        dq = self.a * (float(q[0]) - Q0) + (0.0 if u is None else float(np.ravel(u)[0]) - U0)
+        return None if dq > self.r else np.array([Q0 + dq])
+
+
+def test_gate_samples_the_side_its_directions_point_to():
+    m, K, S, lqr = _scalar_lqr(a=1.5, u_max=None)
+    pmap = _OneSidedFall(1.5, 0.3)
+    side = {s: float(pc._ellipsoid_samples(S, 1, s)[0, 0]) for s in range(8)}
+    up = next(s for s, z in side.items() if z > 0)
+    down = next(s for s, z in side.items() if z < 0)
+    # sampled towards the fall: the closed loop δq⁺ = (a − K) δq falls past r/(a − K)
+    g_up = pc.gate_feedback(pmap, lqr, S, n_samples=1, seed=up, bisections=12)
+    edge = 0.3 / (1.5 - K[0, 0])
+    assert np.sqrt(g_up.level / S[0, 0]) == pytest.approx(edge, rel=2e-3)
+    # sampled away from it: nothing fails below the search's ceiling
+    g_down = pc.gate_feedback(pmap, lqr, S, n_samples=1, seed=down, bisections=12)
+    assert g_down.level > 100 * g_up.level
