@@ -602,3 +602,21 @@ def test_gate_samples_the_side_its_directions_point_to():
     # sampled away from it: nothing fails below the search's ceiling
     g_down = pc.gate_feedback(pmap, lqr, S, n_samples=1, seed=down, bisections=12)
     assert g_down.level > 100 * g_up.level
+
+
+def test_controllable_basin_uses_the_sweep_engine_only_when_asked(tmp_path, monkeypatch):
+    import ipmc.sweep
+
+    m = _toy()
+    kw = dict(q_star=[0, 0], half_width=(2.0, 0.5), n_steps=60, tol=1e-2, u_star=0.0, depth=1)
+    ref = controllable_basin(m, (0, 1), (5, 3), inputs=[-0.5, 0.0, 0.5], **kw)
+    store = tmp_path / "c.sqlite"
+    via = controllable_basin(m, (0, 1), (5, 3), inputs=[-0.5, 0.0, 0.5], store=str(store), **kw)
+    assert store.exists() and np.array_equal(via.converged, ref.converged)
+
+    def refuse(*a, **k):
+        raise AssertionError("the default path must not go through the sweep engine")
+
+    monkeypatch.setattr(ipmc.sweep, "run_sweep", refuse)
+    again = controllable_basin(m, (0, 1), (5, 3), inputs=[-0.5, 0.0, 0.5], **kw)
+    assert np.array_equal(again.steps, ref.steps)
