@@ -299,8 +299,25 @@ def test_provenance_table_has_a_row_per_data_entry():
 @pytest.mark.parametrize("attr", ["R_s", "C1", "R2", "C2", "R_leak"])
 def test_film_circuit_elements_must_be_positive(attr):
     good = {"R_s": 15.0, "C1": 1e-3, "R2": 100.0, "C2": 3e-3, "R_leak": 500.0}
+    # C1 may be 0 (no fast branch, issue 19); every element must be ≥ 0, the others > 0
     with pytest.raises(ParameterError, match=f"FilmCircuit.{attr}"):
-        FilmCircuit(**{**good, attr: 0.0})
+        FilmCircuit(**{**good, attr: -1e-3 if attr == "C1" else 0.0})
+
+
+def test_film_circuit_without_fast_branch_is_the_c1_to_zero_limit():
+    # C1 = 0: Y(s) = 1 / (R_s + [R_leak ∥ (R2 + 1/(s C2))]), first order (hand-derived)
+    c = FilmCircuit(R_s=15.0, C1=0.0, R2=100.0, C2=3e-3, R_leak=500.0)
+    num, den = c.admittance_coeffs
+    assert len(num) == len(den) == 2
+    for s in (0.1j, 3.0j, 100.0j):
+        zb = c.R2 + 1.0 / (s * c.C2)
+        y = 1.0 / (c.R_s + 1.0 / (1.0 / c.R_leak + 1.0 / zb))
+        assert np.polyval(num, s) / np.polyval(den, s) == pytest.approx(y, rel=1e-12)
+    tiny = FilmCircuit(R_s=15.0, C1=1e-12, R2=100.0, C2=3e-3, R_leak=500.0)
+    n2, d2 = tiny.admittance_coeffs
+    assert np.polyval(n2, 3j) / np.polyval(d2, 3j) == pytest.approx(
+        np.polyval(num, 3j) / np.polyval(den, 3j), rel=1e-8
+    )
 
 
 def test_biproper_models_are_accepted():

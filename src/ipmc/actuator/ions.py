@@ -65,7 +65,9 @@ class FilmCircuit:
     R_s, R2, R_leak : float
         Series, slow-branch and leakage resistances [Ω].
     C1, C2 : float
-        Double-layer and slow-branch capacitances [F].
+        Double-layer and slow-branch capacitances [F]. ``C1 = 0`` (allowed) drops the fast
+        branch: Y(s) is then first order (the physics ions' sub-millisecond geometric
+        capacitance residualized for the fixed-step robot integrators, docs/physics.md).
 
     Notes
     -----
@@ -93,8 +95,8 @@ class FilmCircuit:
     def __post_init__(self) -> None:
         for name in ("R_s", "R2", "R_leak"):
             check_positive(f"FilmCircuit.{name}", getattr(self, name), "Ω")
-        for name in ("C1", "C2"):
-            check_positive(f"FilmCircuit.{name}", getattr(self, name), "F")
+        check_positive("FilmCircuit.C1", self.C1, "F", allow_zero=True)
+        check_positive("FilmCircuit.C2", self.C2, "F")
 
     @property
     def admittance_coeffs(self) -> tuple[Coeffs, Coeffs]:
@@ -105,6 +107,8 @@ class FilmCircuit:
             1.0 / self.R_leak,
         )
         den = (self.R_s * np_[0], self.R_s * np_[1] + self.R2 * self.C2, self.R_s * np_[2] + 1.0)
+        if self.C1 == 0.0:  # no fast branch: first order
+            return np_[1:], den[1:]
         return np_, den
 
     @property
@@ -819,9 +823,12 @@ def _ion_from_document(doc: object, fname: str) -> IonModel:
         if k not in circ:
             raise _bad(fname, f"{key0}.circuit.{k}", "missing")
         cvals[k] = _value_entry(fname, f"{key0}.circuit.{k}", circ[k], vector=False)
-        if cvals[k] <= 0:
+        if cvals[k] < 0 or (cvals[k] == 0 and k != "C1"):  # C1 = 0: no fast branch
+            bound = "≥ 0" if k == "C1" else "> 0"
             raise _bad(
-                fname, f"{key0}.circuit.{k}", f"must be > 0 [{_CIRCUIT_UNITS[k]}], got {cvals[k]!r}"
+                fname,
+                f"{key0}.circuit.{k}",
+                f"must be {bound} [{_CIRCUIT_UNITS[k]}], got {cvals[k]!r}",
             )
     params = {
         k: _value_entry(fname, f"{key0}.{k}", entry[k], vector=False)

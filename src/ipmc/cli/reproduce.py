@@ -14,6 +14,7 @@ from ipmc.cli._common import (
     stderr_is_terminal,
     write_run_json,
 )
+from ipmc.errors import ParameterError
 
 
 def register(app: typer.Typer) -> None:
@@ -44,9 +45,22 @@ def reproduce(
     warm: bool = typer.Option(
         True, "--warmup/--no-warmup", help="Compile the numba kernels first (ipmc warmup)."
     ),
+    ion_model: str = typer.Option(
+        "estimated",
+        "--ion-model",
+        help="Counterion models of the per-ion figures (Figs 8.6, 8.17, 8.21, 8.23, the "
+        "designed walker, the mission): 'estimated' (ions.toml) or 'physics' "
+        "(IonModel.from_physics, written to OUT/ions/). Each figure's record says which.",
+    ),
 ) -> None:
     """Reproduce the chapter's results into OUT: <fig>.png/.csv, summary.json, report.html."""
     workers = resolve_workers(workers, oversubscribe=oversubscribe)
+    from ipmc.actuator.physics.source import ION_MODELS, IonSource
+
+    if ion_model not in ION_MODELS:
+        raise ParameterError(
+            f"--ion-model must be one of {', '.join(ION_MODELS)}, got {ion_model!r}"
+        )
     check_output_dir(out)
     ids = split_ids(only)
     from ipmc.figures import load_all
@@ -63,7 +77,10 @@ def reproduce(
             info(f"[yellow]warning:[/yellow] warm-up task {name} failed: {message}")
     from ipmc.figures.report import write_report, write_summary
 
-    ctx = FigureContext(out_dir=out, quick=quick, workers=workers, scheduler=scheduler, seed=seed)
+    ions = IonSource.physics(out / "ions") if ion_model == "physics" else IonSource()
+    ctx = FigureContext(
+        out_dir=out, quick=quick, workers=workers, scheduler=scheduler, seed=seed, ions=ions
+    )
     width = max(6, *(len(s.id) for s in specs))
     info(f"{'figure':{width}s}  {'verdict':26s} {'time':>8s}")
     from rich.progress import Progress
@@ -80,8 +97,8 @@ def reproduce(
 
         fresh = run_figures(ctx, [s.id for s in specs], on_done=done)
     records = load_records(out, fresh)
-    write_summary(out, records, quick=quick)
-    report = write_report(out, records, quick=quick)
+    write_summary(out, records, quick=quick, ion_model=ion_model)
+    report = write_report(out, records, quick=quick, ion_model=ion_model)
     write_run_json(
         out,
         "reproduce",
@@ -90,6 +107,8 @@ def reproduce(
             "only": ids,
             "workers": workers,
             "scheduler": scheduler,
+            "ion_model": ion_model,
+            "ion_files": ions.summary()["files"],
             "recomputed": [r.id for r in fresh],
             "figures_in_report": [r.id for r in records],
         },

@@ -126,14 +126,20 @@ def fig8_05(ctx: FigureContext) -> FigureOutput:
     claim="Rise time grows from Na+ to Cs+ to TEA+; Na+ and Cs+ relax back strongly after the "
     "peak, TEA+ hardly at all.",
     columns=("ion", "time_s", "displacement_m", "current_a"),
+    ions="route",
 )
 def fig8_06(ctx: FigureContext) -> FigureOutput:
     duration = 10.0 if ctx.quick else 20.0
+    src = ctx.ions
     runs = [
-        (ion, ion, LinearActuator(ion=ion).step(voltage=2.5, duration=duration, dt=_DT))
+        (ion, ion, LinearActuator(ion=src.ion(ion)).step(voltage=2.5, duration=duration, dt=_DT))
         for ion in ("Na", "Cs", "TEA")
     ]
-    fig, data = _plot_runs("Fig. 8.6 — counterions at 2.5 V (Cs+, TEA+: estimates)", "ion", runs)
+    physics = src.route == "physics"
+    title = "Fig. 8.6 — counterions at 2.5 V " + (
+        "(physics ions, Chen-Tan PNP)" if physics else "(Cs+, TEA+: estimates)"
+    )
+    fig, data = _plot_runs(title, "ion", runs)
     numbers = {}
     for ion, _, res in runs:
         s = res.summary()
@@ -145,14 +151,24 @@ def fig8_06(ctx: FigureContext) -> FigureOutput:
         and min(numbers["decay_fraction_Na"], numbers["decay_fraction_Cs"])
         > 5 * numbers["decay_fraction_TEA"]
     )
+    if physics:
+        note = (
+            "Physics route: every ion is IonModel.from_physics (Chen-Tan PNP film, Na+ film "
+            "parameters fitted to Eq. (8.1), Cs+ and TEA+ changing only diffusivity, size and "
+            "hydration, actuator/data/physics.toml); the criteria are the same as on the "
+            "estimated route (rise-time order Na < Cs < TEA, Na+ and Cs+ decaying > 5× TEA+), "
+            "and nothing was tuned to meet them."
+        )
+    else:
+        note = (
+            "Na+ is Eq. (8.1); Cs+ and TEA+ are estimates (time stretch, gain and a decay-free "
+            "branch, ipmc/actuator/data/ions.toml) chosen to show the orderings the chapter "
+            "reports, not identified from its data."
+        )
     return FigureOutput(
         fig=fig,
         data=data,
         numbers=numbers,
         verdict="reproduced qualitatively" if ok else "differs",
-        note=(
-            "Na+ is Eq. (8.1); Cs+ and TEA+ are estimates (time stretch, gain and a decay-free "
-            "branch, ipmc/actuator/data/ions.toml) chosen to show the orderings the chapter "
-            "reports, not identified from its data."
-        ),
+        note=note,
     )

@@ -21,6 +21,7 @@ VOLTAGE = 2.0  # V, §8.6.1
     claim="In a Na+ bath the peak current of a TEA+ film's 2.0 V step grows with time from "
     "TEA+-like to Na+-like values; bending the film speeds this up, so that the still film at "
     "180 min matches the exercised film at 30 min.",
+    ions="route",
 )
 def fig8_23(ctx: FigureContext) -> FigureOutput:
     duration, dt = (1.0, 2e-3) if ctx.quick else (3.0, 1e-3)
@@ -29,6 +30,7 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
     )
     ax[1].sharey(ax[0])
     shades = sequential(len(TIMES_MIN))
+    src = ctx.ions  # the exchange kinetics use ion names; only the films' models follow the route
     rows, prof_rows, numbers = [], [], {}
     runs = {}
     for exercised, u in ((False, 0.0), (True, 1.0)):
@@ -37,7 +39,7 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
         panel = ax[1] if exercised else ax[0]
         for m in TIMES_MIN:
             t = res.time_at_bath_time(60.0 * m)
-            act = LinearActuator(ion=res.composition_at(t))
+            act = LinearActuator(ion=src.model(res.composition_at(t)))
             step = act.step(VOLTAGE, duration=duration, dt=dt)
             peak = step.summary()["peak_current_a"]
             rows.append({"time_min": float(m), "exercised": exercised, "peak_current_a": peak})
@@ -80,7 +82,10 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
         res = simulate_redoping("TEA", "Na", [bath(180, exercise=u)])
         ax[2].plot(
             dense,
-            [peak_current(res.composition_at(60 * m), VOLTAGE, duration=0.01) for m in dense],
+            [
+                peak_current(src.composition(res.composition_at(60 * m)), VOLTAGE, duration=0.01)
+                for m in dense
+            ],
             color=color,
             label=f"{'exercised' if exercised else 'still'} (first order)",
         )
@@ -96,7 +101,11 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
             "TEA", "Na", chapter_protocol(exercise=u, times_min=TIMES_MIN), model="diffusion"
         )
         dpk = [
-            peak_current(dif.composition_at(dif.time_at_bath_time(60 * m)), VOLTAGE, duration=0.01)
+            peak_current(
+                src.composition(dif.composition_at(dif.time_at_bath_time(60 * m))),
+                VOLTAGE,
+                duration=0.01,
+            )
             for m in TIMES_MIN
         ]
         ax[2].plot(
@@ -111,8 +120,8 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
         key = "exercised" if exercised else "still"
         numbers[f"diffusion_peak_current_a_{key}_180min"] = dpk[-1]
         numbers[f"diffusion_peak_current_a_{key}_30min"] = dpk[2]
-    pk_tea = peak_current("TEA", VOLTAGE, duration=0.01)
-    pk_na = peak_current("Na", VOLTAGE, duration=0.01)
+    pk_tea = peak_current(src.composition("TEA"), VOLTAGE, duration=0.01)
+    pk_na = peak_current(src.composition("Na"), VOLTAGE, duration=0.01)
     for level, name in ((pk_tea, "pure TEA+"), (pk_na, "pure Na+")):
         ax[2].axhline(level, color="grey", lw=0.8, ls=":")
         # labelled beyond the right edge of the axes: never on a marker or a curve
@@ -153,6 +162,13 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
         f"{100 * numbers['diffusion_still180_vs_exercised30_rel_diff']:+.2g} %. The chapter's "
         "absolute currents are not printed (one unit of four films here)."
     )
+    if src.route == "physics":
+        note += (
+            " Physics route: each film's step response is that of the physics ions "
+            "(IonModel.from_physics, mixtures by the fraction-weighted sum of P1 and additive "
+            "conductances); the exchange kinetics and the interdiffusion model are the same "
+            "as on the estimated route."
+        )
     return FigureOutput(
         fig=fig,
         data=data,

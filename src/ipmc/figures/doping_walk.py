@@ -14,6 +14,7 @@ follows from them; nothing is tuned to match.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 from pathlib import Path
@@ -292,6 +293,7 @@ def _plot(df: pd.DataFrame):
         "range of speeds at low power."
     ),
     columns=tuple(CSV_COLUMNS),
+    ions="route",
 )
 def fig8_17(ctx: FigureContext) -> FigureOutput:
     """Fig. 8.17 (chapter §8.4.3): 3 ions × 2 leg masses × frequencies, one walk each.
@@ -309,13 +311,16 @@ def fig8_17(ctx: FigureContext) -> FigureOutput:
     # The whole sweep is ≈ 1.5 s of work (≈ 10 ms per walk): serial unless the report was
     # given --workers or --scheduler, since starting worker processes costs more than that.
     executor = None if (ctx.workers or ctx.scheduler) else "serial"
+    src = ctx.ions  # each grid point carries its ion's identifier on the route
     full = doping_walk_table(
+        ions=tuple(src.ion(i, robot=True) for i in IONS),
         n_freq=n_freq,
         n_strides=n_strides,
         workers=ctx.workers,
         scheduler=ctx.scheduler,
         executor=executor,
     )
+    full = src.plain(full)
     full["fell"] = full["fell"].astype(bool)
     data = full[CSV_COLUMNS].reset_index(drop=True)
     claims = chapter_claims(full)
@@ -369,6 +374,12 @@ def fig8_17(ctx: FigureContext) -> FigureOutput:
         "torque; so the ion changes mainly the current drawn. Fallen walks are marked ×, not "
         "dropped."
     )
+    if src.route == "physics":
+        note += (
+            " Physics route: the ions are IonModel.from_physics (Chen-Tan PNP film), their "
+            "sub-ms circuit branch residualized for the walker's fixed RK4 step "
+            "(ions/*_physics_robot.toml)."
+        )
     extra = full.drop(
         columns=["ipmc_version", "point_hash", "finished_utc", "error"], errors="ignore"
     )
@@ -467,6 +478,7 @@ def _design_for_figure(ctx: FigureContext):
         "over a band of input frequencies."
     ),
     columns=("design", "ion", "frequency_hz", "status", "speed_m_per_s", "power_w"),
+    ions="route",
 )
 def fig8_17_designed(ctx: FigureContext) -> FigureOutput:
     """Fig. 8.17 for the printed design and for the design found by the search (issue 16).
@@ -493,11 +505,17 @@ def fig8_17_designed(ctx: FigureContext) -> FigureOutput:
     freqs = tuple(float(f) for f in np.round(np.linspace(lo, hi, int(n)), 6))
     ions = tuple(pv.get("ions", ("Na", "Cs")))
     printed = WalkerDesign.chapter()
+    src = ctx.ions
     effects = {}
     for name, d in (("printed", printed), ("designed", design)):
-        effects[name] = doping_effect(
-            d.params, d.n_parallel, d.n_series, ions=ions, frequencies=freqs
+        e = doping_effect(
+            d.params,
+            d.n_parallel,
+            d.n_series,
+            ions=[src.ion(i, robot=True) for i in ions],
+            frequencies=freqs,
         )
+        effects[name] = dataclasses.replace(e, ions=ions, table=src.plain(e.table))
     fig, axes = plt.subplots(2, 2, figsize=(11, 9.5))
     k = _effect_row(axes[0], effects["printed"], 0, "printed walker (§8.4.3)")
     _effect_row(axes[1], effects["designed"], k, "designed walker")
@@ -540,6 +558,12 @@ def fig8_17_designed(ctx: FigureContext) -> FigureOutput:
         f"{design.n_parallel} × {design.n_series} units. The design is in "
         "fig8_17_designed.toml."
     )
+    if src.route == "physics":
+        note += (
+            " Physics route: the gaits are evaluated with the physics ions "
+            "(IonModel.from_physics, sub-ms circuit branch residualized for the fixed-step "
+            "walker); the design itself was searched with the estimated ions."
+        )
     return FigureOutput(
         fig=fig,
         data=data,
@@ -571,6 +595,7 @@ def _num(x: float) -> str:
         "in the bath."
     ),
     columns=("mission", "t_start_s", "t_end_s", "kind", "status", "speed_m_per_s", "power_w"),
+    ions="route",
 )
 def fig_mission(ctx: FigureContext) -> FigureOutput:
     """Mission of the shipped designed walker: walk (Na⁺), Cs⁺ bath, rinse, walk (issue 16).
@@ -594,18 +619,26 @@ def fig_mission(ctx: FigureContext) -> FigureOutput:
     bath_min = 120.0
     update = 1200.0 if ctx.quick else 600.0
     results = {}
+    src = ctx.ions  # the film and bath ions are identifiers on the route (names or files)
     for name, exercised in (("exercised", True), ("still", False)):
         phases = [
             {"kind": "walk", "minutes": 10, "label": "walk, Na⁺"},
-            {"kind": "bath", "minutes": bath_min, "bath": "Cs", "exercised": exercised},
+            {
+                "kind": "bath",
+                "minutes": bath_min,
+                "bath": src.ion("Cs", robot=True),
+                "exercised": exercised,
+            },
             {"kind": "rinse", "minutes": 10},
             {"kind": "walk", "minutes": 10, "label": "walk after redoping"},
         ]
-        results[name] = simulate_mission(design, "Na", phases, frequency_hz=f, update_s=update)
+        r = simulate_mission(
+            design, src.ion("Na", robot=True), phases, frequency_hz=f, update_s=update
+        )
+        results[name] = (src.plain(r.table), src.plain(r.summary()))
     fig, axes = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
     colors = {"exercised": "#0072B2", "still": "#D55E00"}
-    for name, r in results.items():
-        t = r.table
+    for name, (t, _) in results.items():
         tm = 0.5 * (t["t_start_s"] + t["t_end_s"]).to_numpy() / 60.0
         moving = (t["walking"] & (t["status"] != "fell")).to_numpy()
         axes[0].plot(tm, t["x_Cs"], "-", color=colors[name], label=f"Cs⁺ fraction, bath {name}")
@@ -645,9 +678,9 @@ def fig_mission(ctx: FigureContext) -> FigureOutput:
         _letter(ax, k)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     fig.tight_layout()
-    data = pd.concat([r.table.assign(mission=nm) for nm, r in results.items()], ignore_index=True)
+    data = pd.concat([t.assign(mission=nm) for nm, (t, _) in results.items()], ignore_index=True)
     cols = ["mission", "t_start_s", "t_end_s", "kind", "status", "speed_m_per_s", "power_w"]
-    se, ss = results["exercised"].summary(), results["still"].summary()
+    se, ss = results["exercised"][1], results["still"][1]
     numbers = {
         "frequency_hz": f,
         "bath_minutes": bath_min,
@@ -666,6 +699,12 @@ def fig_mission(ctx: FigureContext) -> FigureOutput:
         f"not reached) vs {_minutes(tst)} still (first-order kinetics "
         "of ipmc.doping; the exercise gain is the chapter-anchored estimate)."
     )
+    if src.route == "physics":
+        note += (
+            " Physics route: the walker's film is the physics Na⁺/Cs⁺ mixture "
+            "(IonModel.from_physics, sub-ms circuit branch residualized for the fixed-step "
+            "walker); the exchange kinetics are those of the estimated route."
+        )
     return FigureOutput(
         fig=fig,
         data=data[cols],

@@ -18,6 +18,7 @@ from ipmc.figures.registry import FigureContext, FigureOutput, figure
     "Eq. (8.1); Cs+ and TEA+ change only their diffusivity, size and hydration (literature "
     "values or documented estimates).",
     columns=("ion", "route", "time_s", "displacement_m", "current_a"),
+    ions="both",
 )
 def fig_physics_ions(ctx: FigureContext) -> FigureOutput:
     duration = 10.0 if ctx.quick else 30.0

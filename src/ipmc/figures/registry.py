@@ -31,6 +31,7 @@ from pathlib import Path
 import pandas as pd
 
 from ipmc._json import dumps, jsonable
+from ipmc.actuator.physics.source import NOT_APPLICABLE, IonSource
 from ipmc.errors import DataError, ParameterError
 
 __all__ = [
@@ -51,6 +52,13 @@ log = logging.getLogger(__name__)
 
 VERDICTS = ("reproduced", "reproduced qualitatively", "differs", "new")
 
+#: How a figure uses counterion models (``figure(..., ions=...)``): ``none`` — no per-ion
+#: model; ``route`` — its Na/Cs/TEA come from ``FigureContext.ions``; ``both`` — it shows
+#: the estimated and the physics ions side by side whatever the route.
+ION_USES = ("none", "route", "both")
+#: What ``both`` figures record as their ``ion_model``.
+BOTH_ROUTES = "both (estimated and physics)"
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class FigureContext:
@@ -68,6 +76,10 @@ class FigureContext:
         Dask scheduler address for sweeps, if any.
     seed : int
         Seed for every random number the figure draws.
+    ions : IonSource
+        The route by which the per-ion figures turn ``"Na"``, ``"Cs"``, ``"TEA"`` into ion
+        models (``ipmc reproduce --ion-model``): the estimated ``ions.toml`` entries (default)
+        or the physics ions (:class:`~ipmc.actuator.physics.source.IonSource`).
     """
 
     out_dir: Path
@@ -75,6 +87,7 @@ class FigureContext:
     workers: int | None = None
     scheduler: str | None = None
     seed: int = 0
+    ions: IonSource = field(default_factory=IonSource)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -119,6 +132,13 @@ class FigureSpec:
     producer: Callable[[FigureContext], FigureOutput]
     order: float
     columns: tuple[str, ...] = ()
+    ions: str = "none"
+
+    def ion_model(self, ctx: FigureContext) -> str:
+        """The ion route this figure uses in ``ctx``: a route name, or ``not applicable``."""
+        if self.ions == "route":
+            return ctx.ions.route
+        return BOTH_ROUTES if self.ions == "both" else NOT_APPLICABLE
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -137,6 +157,7 @@ class FigureRecord:
     error: str = ""
     quick: bool | None = None
     time_utc: str = ""
+    ion_model: str = ""
 
     def to_json(self) -> dict:
         """The JSON form written to ``summary.json`` and ``<id>.record.json``."""
@@ -152,6 +173,7 @@ class FigureRecord:
             "error": self.error,
             "quick": self.quick,
             "time_utc": self.time_utc,
+            "ion_model": self.ion_model,
         }
 
     @classmethod
@@ -171,6 +193,7 @@ class FigureRecord:
                 error=str(doc.get("error", "")),
                 quick=doc.get("quick"),
                 time_utc=str(doc.get("time_utc", "")),
+                ion_model=str(doc.get("ion_model", "")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise DataError(f"figure record of {fig_id} is malformed: {exc}") from None
@@ -191,7 +214,14 @@ def _order_key(fig_id: str) -> float:
     return float(tail) if tail.isdigit() else 100.0
 
 
-def figure(fig_id: str, *, title: str, claim: str, columns: tuple[str, ...] = ()) -> Callable:
+def figure(
+    fig_id: str,
+    *,
+    title: str,
+    claim: str,
+    columns: tuple[str, ...] = (),
+    ions: str = "none",
+) -> Callable:
     """Decorator registering a producer under ``fig_id``.
 
     ``columns`` are the CSV columns the figure promises (checked when it runs).
@@ -209,6 +239,10 @@ def figure(fig_id: str, *, title: str, claim: str, columns: tuple[str, ...] = ()
     columns : tuple of str, default ()
         Columns the producer's ``FigureOutput.data`` must contain; a missing one makes the
         figure fail when it runs. Empty means no check.
+    ions : {"none", "route", "both"}, default "none"
+        How the figure uses counterion models: ``route`` when it builds its ions through
+        ``ctx.ions`` (so ``--ion-model`` changes it), ``both`` when it compares the two
+        routes itself, ``none`` when it uses no per-ion model. Recorded as ``ion_model``.
 
     Returns
     -------
@@ -219,7 +253,8 @@ def figure(fig_id: str, *, title: str, claim: str, columns: tuple[str, ...] = ()
     Raises
     ------
     ParameterError
-        ``fig_id`` starts with neither ``fig8_`` nor ``fig_``.
+        ``fig_id`` starts with neither ``fig8_`` nor ``fig_``, or ``ions`` is not one of
+        :data:`ION_USES`.
 
     Examples
     --------
@@ -233,9 +268,13 @@ def figure(fig_id: str, *, title: str, claim: str, columns: tuple[str, ...] = ()
     """
     if not (fig_id.startswith("fig8_") or fig_id.startswith("fig_")):
         raise ParameterError(f"figure id must look like 'fig8_04' or 'fig_name', got {fig_id!r}")
+    if ions not in ION_USES:
+        raise ParameterError(f"figure ions must be one of {ION_USES}, got {ions!r}")
 
     def deco(fn: Callable[[FigureContext], FigureOutput]) -> Callable:
-        REGISTRY[fig_id] = FigureSpec(fig_id, title, claim, fn, _order_key(fig_id), tuple(columns))
+        REGISTRY[fig_id] = FigureSpec(
+            fig_id, title, claim, fn, _order_key(fig_id), tuple(columns), ions
+        )
         return fn
 
     return deco
@@ -299,6 +338,7 @@ def run_one(spec: FigureSpec, ctx: FigureContext) -> FigureRecord:
             note=out.note,
             quick=ctx.quick,
             time_utc=stamp,
+            ion_model=spec.ion_model(ctx),
         )
     except Exception as exc:  # noqa: BLE001 - a failing figure is reported, the rest go on
         log.error("figure %s failed: %s", spec.id, exc)
@@ -312,6 +352,7 @@ def run_one(spec: FigureSpec, ctx: FigureContext) -> FigureRecord:
             error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=6)}",
             quick=ctx.quick,
             time_utc=stamp,
+            ion_model=spec.ion_model(ctx),
         )
 
 

@@ -11,21 +11,71 @@ from pathlib import Path
 
 import ipmc
 from ipmc._json import dumps
-from ipmc.figures.registry import FigureRecord
+from ipmc.actuator.physics.source import ION_MODELS, NOT_APPLICABLE
+from ipmc.figures.registry import BOTH_ROUTES, REGISTRY, FigureRecord
 
-__all__ = ["write_report", "write_summary"]
+__all__ = ["ion_models", "mixed_ion_routes", "write_report", "write_summary"]
+
+#: The ion route of a record written before routes were recorded.
+NOT_RECORDED = "not recorded"
+_ROUTE_TEXT = {
+    "estimated": "estimated — Na+ is Eq. (8.1), Cs+ and TEA+ the estimated ions.toml models "
+    "(time stretch, gain, decay-free branch).",
+    "physics": "physics — every ion is IonModel.from_physics (Chen–Tan PNP film: Na+ film "
+    "parameters fitted to Eq. (8.1), Cs+/TEA+ from their literature ion parameters; files in "
+    "ions/).",
+    NOT_APPLICABLE: "not applicable — this figure builds no per-ion model (the Na+ Eq. (8.1) "
+    "unit only, or no actuator).",
+    BOTH_ROUTES: "both — the figure compares the estimated and the physics ions itself.",
+    NOT_RECORDED: "not recorded — written by an ipmc that did not record the ion route (it "
+    "had only the estimated one).",
+}
 
 
-def write_summary(out_dir: Path, records: Sequence[FigureRecord], *, quick: bool) -> Path:
+def ion_models(records: Sequence[FigureRecord]) -> dict[str, str]:
+    """Each figure's ion route (``estimated``, ``physics``, ``not applicable``, …).
+
+    A record written before routes were recorded says ``not recorded``.
+    """
+    return {r.id: r.ion_model or NOT_RECORDED for r in records}
+
+
+def mixed_ion_routes(records: Sequence[FigureRecord]) -> dict[str, list[str]]:
+    """Route → figures, over the figures that follow a route, when more than one route occurs.
+
+    Empty when every routed figure in the folder used the same route (the honest case for
+    comparing them); otherwise the report warns and lists them.
+    """
+    by: dict[str, list[str]] = {}
+    for r in records:
+        spec = REGISTRY.get(r.id)
+        routed_before = not r.ion_model and spec is not None and spec.ions == "route"
+        if r.ion_model in ION_MODELS or routed_before:
+            by.setdefault(r.ion_model or NOT_RECORDED, []).append(r.id)
+    return by if len(by) > 1 else {}
+
+
+def write_summary(
+    out_dir: Path,
+    records: Sequence[FigureRecord],
+    *,
+    quick: bool,
+    ion_model: str = "estimated",
+) -> Path:
     """Write ``summary.json``: per figure its title, claim, verdict and key numbers.
 
     ``records`` are every figure in the folder (see
-    :func:`~ipmc.figures.registry.load_records`); ``quick`` is this run's setting, each
-    figure's own is in its entry.
+    :func:`~ipmc.figures.registry.load_records`); ``quick`` and ``ion_model`` are this run's
+    settings, each figure's own are in its entry (``ion_model``). ``ion_models`` lists the
+    route of every figure, ``mixed_ion_models`` the routed figures by route when the folder
+    mixes routes (empty otherwise).
     """
     doc = {
         "ipmc_version": ipmc.__version__,
         "quick": quick,
+        "ion_model": ion_model,
+        "ion_models": ion_models(records),
+        "mixed_ion_models": mixed_ion_routes(records),
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "figures": {r.id: r.to_json() for r in records},
         "failed": [r.id for r in records if not r.ok],
@@ -236,8 +286,40 @@ def _mixed_note(records: Sequence[FigureRecord], quick: bool) -> str:
     )
 
 
-def write_report(out_dir: Path, records: Sequence[FigureRecord], *, quick: bool) -> Path:
-    """Write ``report.html``: one section per figure, images embedded (no external files)."""
+def _ion_note(records: Sequence[FigureRecord]) -> str:
+    mixed = mixed_ion_routes(records)
+    if not mixed:
+        return ""
+    return (
+        "<p class='mixed'><b>Warning — mixed ion routes:</b> the per-ion figures in this "
+        "folder were not all computed with the same counterion models, so compare them with "
+        "care: "
+        + "; ".join(
+            f"{html.escape(route)}: {', '.join(html.escape(i) for i in ids)}"
+            for route, ids in mixed.items()
+        )
+        + ". Rerun them with one <code>--ion-model</code> to make them comparable.</p>"
+    )
+
+
+def _ion_line(r: FigureRecord) -> str:
+    text = _ROUTE_TEXT.get(r.ion_model or NOT_RECORDED, r.ion_model)
+    return f"<p class='ions'><b>Ion models:</b> {html.escape(text)}</p>"
+
+
+def write_report(
+    out_dir: Path,
+    records: Sequence[FigureRecord],
+    *,
+    quick: bool,
+    ion_model: str = "estimated",
+) -> Path:
+    """Write ``report.html``: one section per figure, images embedded (no external files).
+
+    Each section states the figure's ion route (``Ion models: …``); a folder whose per-ion
+    figures mix routes (a partial run with another ``--ion-model``) gets a warning listing
+    them. ``ion_model`` is this run's route.
+    """
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         "<title>ipmc reproduction report</title>",
@@ -247,6 +329,9 @@ def write_report(out_dir: Path, records: Sequence[FigureRecord], *, quick: bool)
         + ("<b>quick</b> run (coarser sweeps, shorter horizons)" if quick else "full run")
         + f"; {sum(r.ok for r in records)} of {len(records)} figures produced.</p>",
         _mixed_note(records, quick),
+        f"<p>Per-ion figures of this run: <b>{html.escape(ion_model)}</b> ion models "
+        "(<code>--ion-model</code>); each figure says which it used.</p>",
+        _ion_note(records),
         "<h2>Methods</h2><p>Every figure is computed from the chapter's own model (Eq. 8.1 for the "
         "Na<sup>+</sup> unit) and from estimated parameters where the chapter prints none; the "
         "parameter table at the end gives each value's provenance. Identification data are "
@@ -267,6 +352,7 @@ def write_report(out_dir: Path, records: Sequence[FigureRecord], *, quick: bool)
             parts.append(f"<img alt='{r.id}' src='data:image/png;base64,{data}'>")
         css = "v-" + verdict.replace(" ", "-")
         parts.append(f"<p class='verdict {css}'>Verdict: {html.escape(verdict)}</p>")
+        parts.append(_ion_line(r))
         if r.note:
             parts.append(f"<p>{html.escape(r.note)}</p>")
         if r.ok:

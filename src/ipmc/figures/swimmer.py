@@ -98,13 +98,16 @@ def _sweep(ions, freqs, cycles, ctx: FigureContext) -> pd.DataFrame:
     "power, TEA+ the slowest with the least, Cs+ in between; there is a low-power region only "
     "TEA+ reaches.",
     columns=("ion", "frequency_hz", "speed_m_per_s", "power_w", "energy_per_distance_j_per_m"),
+    ions="route",
 )
 def fig8_21(ctx: FigureContext) -> FigureOutput:
     if ctx.quick:
         freqs, cycles = np.geomspace(0.1, 1.0, 5), 8
     else:
         freqs, cycles = np.geomspace(0.1, 2.0, 20), 10
-    df = _sweep(IONS, freqs, cycles, ctx)
+    # the sweep grid carries each ion's identifier on the route (a name, or a physics file)
+    src = ctx.ions
+    df = src.plain(_sweep([src.ion(i, robot=True) for i in IONS], freqs, cycles, ctx))
     data = df[["ion", "frequency_hz", "speed_m_per_s", "power_w",
                "energy_per_distance_j_per_m"]].copy()  # fmt: skip
     data = data.sort_values(["ion", "frequency_hz"], key=lambda c: c.map(
@@ -164,6 +167,12 @@ def fig8_21(ctx: FigureContext) -> FigureOutput:
         if ok and e_tea > e_na
         else f"Model: top speeds {ms}, peak powers {mp} (mm/s, mW)."
     )
+    if src.route == "physics":
+        note = note.replace("the estimated ion models", "the physics ion models") + (
+            " Physics route: the joints' ions are IonModel.from_physics (Chen-Tan PNP film), "
+            "their sub-ms circuit branch residualized for the fixed RK4 step "
+            "(ions/*_physics_robot.toml)."
+        )
     return FigureOutput(
         fig=fig,
         data=data,
