@@ -215,3 +215,29 @@ def test_report_flags_a_folder_mixing_ion_routes(tmp_path):
     assert "mixed ion routes" in html and "physics: fig8_06; estimated: fig8_23" in html
     clean = write_report(tmp_path, same, quick=True, ion_model="physics").read_text()
     assert "mixed ion routes" not in clean
+
+
+@pytest.mark.slow
+def test_fig8_23_physics_peak_current_is_the_contact_resistance_spike(tmp_path):
+    # physics route: a 2 V step first draws V/R_s through every film's C1 (the biproper
+    # admittance's direct term), so the "peak current" of Fig. 8.23 is 4 V / R_s of each
+    # physics ion -- nearly the same for TEA+ and Na+ -- and the chapter's rise is not seen
+    from typer.testing import CliRunner
+
+    from ipmc.actuator import IonModel
+    from ipmc.actuator.physics import FilmPhysics
+    from ipmc.cli import app
+
+    res = CliRunner().invoke(
+        app,
+        ["reproduce", "--quick", "--no-warmup", "--out", str(tmp_path), "--only", "fig8_23"]
+        + ["--ion-model", "physics"],
+    )
+    assert res.exit_code == 0, res.output
+    entry = json.loads((tmp_path / "summary.json").read_text())["figures"]["fig8_23"]
+    assert entry["ion_model"] == "physics"
+    for ion in ("Na", "TEA"):
+        r_s = IonModel.from_physics(FilmPhysics.for_ion(ion)).circuit.R_s
+        assert entry["numbers"][f"peak_current_a_{ion}"] == pytest.approx(4 * 2.0 / r_s, rel=1e-3)
+    assert entry["numbers"]["peak_current_rises_tea_to_na"] is False
+    assert entry["verdict"] == "differs"

@@ -151,9 +151,14 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
     d_still = numbers["diffusion_peak_current_a_still_180min"]
     d_ex = numbers["diffusion_peak_current_a_exercised_30min"]
     numbers["diffusion_still180_vs_exercised30_rel_diff"] = (d_ex - d_still) / d_still
+    # the chapter's observable: the peak current climbs from TEA+-like to Na+-like values
+    seq = np.array([numbers[f"peak_current_a_exercised_{m}min"] for m in TIMES_MIN])
+    rises = bool(pk_na > 1.05 * pk_tea and np.all(np.diff(seq) >= 0))
+    numbers["peak_current_rises_tea_to_na"] = rises
     note = (
         "First-order kinetics with γ = 5 (fixed by the chapter's 180 min ↔ 30 min datum) and "
-        "k_still = 1/360 min⁻¹ (estimate): the peak current rises monotonically from the TEA+ "
+        "k_still = 1/360 min⁻¹ (estimate): the peak current "
+        f"{'rises monotonically' if rises else 'goes'} from the TEA+ "
         f"value {pk_tea:.3f} A to {numbers['peak_current_a_exercised_180min']:.3f} A "
         f"(exercised) and {still180:.3f} A (still) at 180 min, towards Na+ {pk_na:.3f} A. "
         f"The still-180/exercised-30 match ({100 * numbers['still180_vs_exercised30_rel_diff']:+.2g} %) "
@@ -162,6 +167,17 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
         f"{100 * numbers['diffusion_still180_vs_exercised30_rel_diff']:+.2g} %. The chapter's "
         "absolute currents are not printed (one unit of four films here)."
     )
+    if not rises:
+        note += (
+            f" The peak current does NOT rise from TEA+ to Na+ here (TEA+ {pk_tea:.3f} A, Na+ "
+            f"{pk_na:.3f} A)."
+        )
+        if src.route == "physics":
+            note += (
+                " The physics films' first sample after the step is the spike through the "
+                "geometric capacitance C1, limited by the contact resistance R_s alone, which "
+                "does not depend on the ion (the ion shows ~10 ms later, fig_physics_ions)."
+            )
     if src.route == "physics":
         note += (
             " Physics route: each film's step response is that of the physics ions "
@@ -173,7 +189,7 @@ def fig8_23(ctx: FigureContext) -> FigureOutput:
         fig=fig,
         data=data,
         numbers=numbers,
-        verdict="reproduced qualitatively",
+        verdict="reproduced qualitatively" if rises else "differs",
         note=note,
         extra_data={"fig8_23_profiles": pd.concat(prof_rows, ignore_index=True)},
     )
