@@ -354,3 +354,89 @@ def test_pnp_sine_response_at_50mV_matches_chen_tan(film):
         ):
             assert abs(abs(got / exact) - 1) < 0.021
             assert abs(np.degrees(np.angle(got / exact))) < 2.0
+
+
+# --- the ion route of `ipmc reproduce --ion-model` (IonSource) --------------------------------
+
+
+@pytest.fixture(scope="module")
+def physics_source(tmp_path_factory):
+    from ipmc.actuator.physics.source import IonSource
+
+    return IonSource.physics(tmp_path_factory.mktemp("ions"))
+
+
+def test_ion_source_routes_names_to_models(physics_source):
+    from ipmc.actuator import get_ion, load_ion
+    from ipmc.actuator.physics.source import IonSource
+
+    est = IonSource()
+    assert est.ion("Cs") == "Cs" and est.model("TEA") is get_ion("TEA")
+    src = physics_source
+    assert src.names() == ("Na", "Cs", "TEA")
+    # the file is IonModel.from_physics itself (exact round trip through the ion file)
+    for ion in src.names():
+        assert load_ion(src.ion(ion)) == IonModel.from_physics(FilmPhysics.for_ion(ion))
+        assert src.name_of(src.ion(ion)) == ion and src.name_of(src.ion(ion, robot=True)) == ion
+    # a composition mixes the physics models: the mixture's DC force is the weighted sum
+    mixed = src.model({"Na": 0.25, "TEA": 0.75})
+    na, tea = (get_ion(src.ion(i)) for i in ("Na", "TEA"))
+
+    def dc(m):
+        return m.p1_num[-1] / m.p1_den[-1]
+
+    assert dc(mixed) == pytest.approx(0.25 * dc(na) + 0.75 * dc(tea), rel=1e-12)
+    assert src.model("Na") == na
+    with pytest.raises(ParameterError, match="no model for 'K'"):
+        src.ion("K")
+
+
+def test_ion_source_plain_renames_paths_back_to_ion_names(physics_source):
+    src = physics_source
+    na, cs = src.ion("Na"), src.ion("Cs", robot=True)
+    df = pd.DataFrame({"ion": [na, cs], f"x_{na}": [1.0, 0.0], "speed_m_per_s": [0.1, 0.2]})
+    out = src.plain(df)
+    assert out["ion"].tolist() == ["Na", "Cs"] and "x_Na" in out.columns
+    assert out["speed_m_per_s"].tolist() == [0.1, 0.2]
+    assert src.plain({f"x_{cs}_final": [na, (cs,)]}) == {"x_Cs_final": ["Na", ("Cs",)]}
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"route": "guess"}, "ion_model must be one of estimated, physics"),
+        ({"route": "estimated", "files": (("Na", "x.toml"),)}, "takes no ion-model files"),
+        ({"route": "physics"}, "needs the ion-model files"),
+        ({"route": "physics", "files": (("Na", "a"), ("Na", "b"))}, "names an ion twice"),
+        (
+            {"route": "physics", "files": (("Na", "a"),), "robot_files": (("Cs", "b"),)},
+            "same ions",
+        ),
+    ],
+)
+def test_ion_source_refuses_inconsistent_routes(kwargs, match):
+    from ipmc.actuator.physics.source import IonSource
+
+    with pytest.raises(ParameterError, match=match):
+        IonSource(**kwargs)
+
+
+def test_robot_ions_residualize_only_the_fast_circuit_branch(physics_source):
+    from ipmc.actuator import get_ion
+
+    for ion in physics_source.names():
+        exact = get_ion(physics_source.ion(ion))
+        robot = get_ion(physics_source.ion(ion, robot=True))
+        assert (robot.p1_num, robot.p1_den) == (exact.p1_num, exact.p1_den)
+        assert robot.circuit.C1 == 0.0 and len(robot.circuit.admittance_coeffs[1]) == 2
+        # second method: the exact Chen–Tan unit admittance; at 0.01-1 Hz the residualized
+        # circuit is within its fit error plus the stated reduction error
+        f = np.array([0.01, 0.1, 1.0])
+        s = 2j * np.pi * f
+        num, den = robot.circuit.admittance_coeffs
+        y_robot = np.polyval(num, s) / np.polyval(den, s)
+        y_exact = film_admittance(FilmPhysics.for_ion(ion), s)
+        assert np.max(np.abs(y_robot / y_exact - 1)) < 0.05, ion
+        # the slowest mode of the circuit is kept and nothing faster than 100 1/s remains
+        assert np.max(np.abs(np.roots(den))) < 100.0
+        assert "residualized" in dict(robot.provenance)["circuit"]
