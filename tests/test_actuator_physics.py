@@ -332,8 +332,9 @@ def test_docstring_examples_run():
     import ipmc.actuator.physics.params as pa
     import ipmc.actuator.physics.pnp as pn
     import ipmc.actuator.physics.route as ro
+    import ipmc.actuator.physics.source as so
 
-    for mod in (ct, pa, pn, ro):
+    for mod in (ct, pa, pn, ro, so):
         res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
         assert res.failed == 0, mod.__name__
         assert res.attempted > 0, mod.__name__

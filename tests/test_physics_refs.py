@@ -365,7 +365,7 @@ def test_step_bad_input_and_one_step_counts(coarse):
     with pytest.raises(ParameterError, match="non-zero"):
         coarse.step(0.0, 1.0)
     with pytest.raises(ParameterError, match="t_eval"):
-        coarse.step(0.01, 1.0, t_eval=np.array([0.5, 2.0]))  # beyond the duration
+        coarse.step(0.01, 1.0, t_eval=np.array([0.2, 0.5, 2.0]))  # beyond the duration
     with pytest.raises(ParameterError, match="t_eval"):
         coarse.step(0.01, 1.0, t_eval=np.array([0.5, 0.2]))
     with pytest.raises(ParameterError, match="method"):
