@@ -423,3 +423,16 @@ def test_reduce_fits_and_checks_over_the_band_given_in_hz():
     for grid in (fit, chk):
         assert grid.min() == pytest.approx(2 * np.pi * 0.5, rel=1e-12)
         assert grid.max() == pytest.approx(2 * np.pi * 20.0, rel=1e-12)
+
+
+def test_debye_layers_comparable_to_the_film_thickness():
+    # linear Poisson–Boltzmann (Debye–Hückel) slab with blocking walls at ±h: the layers
+    # overlap when λ_D ~ h and the DC capacitance per area is κ_e / (2 λ_D tanh(h/λ_D))
+    # (it tends to κ_e/(2λ_D) for thin layers); here λ_D = thickness/5, h/λ_D = 2.5
+    c = NA.anion_concentration_mol_m3 * (NA.debye_length_m / (NA.thickness_m / 5)) ** 2
+    p = NA.with_(anion_concentration_mol_m3=c)
+    h, lam = p.thickness_m / 2, p.debye_length_m
+    assert h / lam == pytest.approx(2.5, rel=1e-9)
+    s = 1e-6 * p.rate_k_1_s * 1j
+    c_low = (polymer_admittance_area(p, s)[0] / s).real
+    assert c_low == pytest.approx(p.permittivity_f_m / (2 * lam * math.tanh(h / lam)), rel=1e-5)
