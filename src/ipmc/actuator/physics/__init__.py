@@ -1,7 +1,8 @@
 """Physics route to the counterion models: PNP film and Chen–Tan transfer functions.
 
-:class:`IonSource` chooses between the estimated and the physics ions (``ipmc reproduce
---ion-model``).
+:class:`ipmc.actuator.physics.source.IonSource` chooses between the estimated and the physics
+ions (``ipmc reproduce --ion-model``); it is not re-exported here, because it builds ion models
+(``ipmc.actuator.ions``), which import this package.
 """
 
 from ipmc.actuator.physics.chen_tan import (
@@ -17,12 +18,10 @@ from ipmc.actuator.physics.chen_tan import (
     vector_fit,
 )
 from ipmc.actuator.physics.params import FilmPhysics, hindered_diffusivity, physics_ions
-from ipmc.actuator.physics.source import IonSource, residualize_fast_branch
 
 __all__ = [
     "BAND_HZ",
     "FilmPhysics",
-    "IonSource",
     "RationalModel",
     "film_admittance",
     "hindered_diffusivity",
@@ -30,7 +29,6 @@ __all__ = [
     "polymer_admittance_area",
     "polymer_moment_area",
     "reduce",
-    "residualize_fast_branch",
     "talbot_step",
     "unit_admittance",
     "unit_p1",
