@@ -436,3 +436,20 @@ def test_debye_layers_comparable_to_the_film_thickness():
     s = 1e-6 * p.rate_k_1_s * 1j
     c_low = (polymer_admittance_area(p, s)[0] / s).real
     assert c_low == pytest.approx(p.permittivity_f_m / (2 * lam * math.tanh(h / lam)), rel=1e-5)
+
+
+def test_graded_mesh_spans_the_film_and_resolves_the_bulk_resistance(coarse):
+    # the cells tile [0, 2h] symmetrically, grow geometrically from λ_D/4 at each wall and are
+    # capped at 5 % of the thickness
+    dx = coarse.dx
+    assert np.all(dx > 0) and dx.sum() == pytest.approx(NA.thickness_m, rel=1e-12)
+    assert dx == pytest.approx(dx[::-1], rel=1e-12)
+    assert dx[0] == pytest.approx(0.25 * NA.debye_length_m, rel=1e-12)
+    assert dx[1] == pytest.approx(1.3 * dx[0], rel=1e-12)
+    assert dx.max() <= 2 * 0.05 * NA.thickness_m  # the middle cells take the remainder
+    assert np.all((coarse.xc > 0) & (coarse.xc < NA.thickness_m))
+    # above the double-layer corner the bulk resistance 2h/σ and the geometric capacitance
+    # dominate: the Chen–Tan admittance there checks the whole bulk of the mesh
+    f_hz = np.array([1e3, 1e5])
+    y, _ = coarse.frequency_response(f_hz)
+    assert np.max(np.abs(y / polymer_admittance_area(NA, 2j * np.pi * f_hz) - 1)) < 1e-3
