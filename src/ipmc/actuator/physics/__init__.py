@@ -1,4 +1,9 @@
-"""Physics route to the counterion models: PNP film and Chen–Tan transfer functions."""
+"""Physics route to the counterion models: PNP film and Chen–Tan transfer functions.
+
+:class:`ipmc.actuator.physics.source.IonSource` chooses between the estimated and the physics
+ions (``ipmc reproduce --ion-model``); it is not re-exported here, because it builds ion models
+(``ipmc.actuator.ions``), which import this package.
+"""
 
 from ipmc.actuator.physics.chen_tan import (
     BAND_HZ,
