@@ -226,10 +226,14 @@ def _salvage_rows(con: sqlite3.Connection) -> Iterator[tuple]:
     while stack:
         a, b = stack.pop()
         try:
-            rows = con.execute(
-                f"SELECT {_COLUMNS} FROM points WHERE rowid >= ? AND rowid < ? ORDER BY rowid",
-                (a, b),
-            ).fetchall()
+            if b - a == 1:  # one row: a direct lookup, which does not step onto the next page
+                rows = con.execute(f"SELECT {_COLUMNS} FROM points WHERE rowid = ?", (a,))
+            else:
+                rows = con.execute(
+                    f"SELECT {_COLUMNS} FROM points WHERE rowid >= ? AND rowid < ? ORDER BY rowid",
+                    (a, b),
+                )
+            rows = rows.fetchall()
         except sqlite3.DatabaseError:
             if b - a > 1:
                 m = (a + b) // 2
@@ -244,6 +248,15 @@ def _salvage_rows(con: sqlite3.Connection) -> Iterator[tuple]:
             yield tuple(row)
 
 
+def _uri(path: Path, mode: str) -> str:
+    """SQLite URI of ``path`` opened in ``mode`` (``ro``, ``rw``, ``rwc``).
+
+    The path is percent-encoded (:meth:`pathlib.Path.as_uri`): a ``#``, ``?`` or ``%`` in a
+    file or folder name is part of the name, not the start of a URI fragment or query.
+    """
+    return f"{path.resolve().as_uri()}?mode={mode}"
+
+
 def _readonly_uri(path: Path) -> str:
     """URI that reads ``path`` without creating or changing any file.
 
@@ -251,7 +264,7 @@ def _readonly_uri(path: Path) -> str:
     they are missing; when no writer is active (no ``-wal`` file) the file is opened as
     immutable instead, which creates nothing.
     """
-    uri = f"file:{path.resolve()}?mode=ro"
+    uri = _uri(path, "ro")
     wal = path.with_name(path.name + "-wal")
     with path.open("rb") as fh:
         header = fh.read(20)
@@ -372,12 +385,12 @@ class ResultStore:
             if not create or readonly:
                 raise DataError(f"no sweep store at {str(self.path)!r}")
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            uri = f"file:{self.path.resolve()}?mode=rwc"
+            uri = _uri(self.path, "rwc")
         else:
             if self.path.is_dir():
                 raise DataError(f"sweep store {str(self.path)!r} is a directory, not a file")
             _check_header(self.path)
-            uri = _readonly_uri(self.path) if readonly else f"file:{self.path.resolve()}?mode=rw"
+            uri = _readonly_uri(self.path) if readonly else _uri(self.path, "rw")
         try:
             self._con = sqlite3.connect(uri, uri=True, timeout=30.0)
         except sqlite3.Error as exc:
