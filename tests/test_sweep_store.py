@@ -284,6 +284,14 @@ def test_missing_store_and_directory_are_refused_nothing_created(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_store_sqlite_cannot_open_is_a_data_error(tmp_path):
+    link = tmp_path / "s.sqlite"
+    link.symlink_to(tmp_path / "no" / "such" / "dir" / "s.sqlite")  # dangling: "missing"
+    with pytest.raises(DataError, match="cannot open sweep store .*s.sqlite.: unable to open"):
+        ResultStore(link, create=True)
+    assert not (tmp_path / "no").exists()
+
+
 def _sqlite_file(path: Path, *tables: str) -> Path:
     con = sqlite3.connect(path)
     con.execute("PRAGMA user_version = 7")  # makes a valid SQLite file even without tables
@@ -470,14 +478,43 @@ def test_damaged_leaf_page_loses_exactly_its_rows(tmp_path, big_store):
     assert path.read_bytes() == before and _fds_on(path) == []
 
 
-def test_damaged_rightmost_page_salvage_without_max_rowid(tmp_path, big_store):
+def _index_root(path: Path) -> int:
+    return _query(path, "SELECT rootpage FROM sqlite_master WHERE name = ?", (_PK_INDEX,))[0][0]
+
+
+_PK_INDEX = "sqlite_autoindex_points_1"  # SQLite's name for the index of the TEXT primary key
+
+
+@pytest.mark.parametrize("index_too", [False, True])
+def test_damaged_rightmost_page_salvage_without_max_rowid(tmp_path, big_store, index_too):
     leaves = _leaves(big_store)
     path = tmp_path / "d.sqlite"
     shutil.copy(big_store, path)
     _smash_page(path, leaves[-1][0])
     with pytest.raises(sqlite3.DatabaseError):  # SQLite cannot find the largest rowid now
         _query(path, "SELECT MAX(rowid) FROM points")
+    if index_too:  # nor can the primary-key index tell it: only the file size bounds it
+        _smash_page(path, _index_root(path))
+        with pytest.raises(sqlite3.DatabaseError):
+            _query(path, f"SELECT MAX(rowid) FROM points INDEXED BY {_PK_INDEX}")
     assert count_readable(path) == N_BIG - leaves[-1][1]
+    assert len(load_results(path, salvage=True)) == N_BIG - leaves[-1][1]
+
+
+def test_damaged_rightmost_page_of_a_store_whose_rowids_grew_past_its_size(tmp_path):
+    """Retried errors rewrite their rows, so rowids outgrow any bound from the file size."""
+    path = tmp_path / "r.sqlite"
+    with ResultStore(path, create=True) as st:
+        for attempt in range(10):  # 300 points, 9 retries of all of them
+            st.write_many(_rec(i, status="ok" if attempt == 9 else "error") for i in range(300))
+    low, high = _query(path, "SELECT MIN(rowid), MAX(rowid) FROM points")[0]
+    pages = _query(path, "PRAGMA page_count")[0][0]
+    assert (low, high) == (2701, 3000) and high > 64 * pages  # SQLite: rowid = max + 1
+    leaves = _leaves(path)
+    _smash_page(path, leaves[-1][0])
+    expect = 300 - leaves[-1][1]
+    assert count_readable(path) == expect
+    assert load_results(path, salvage=True)["x"].tolist() == [float(i) for i in range(expect)]
 
 
 def test_salvage_of_intact_stores_at_block_edges(tmp_path):
@@ -550,6 +587,34 @@ def test_quick_check_problems_are_counted_in_the_refusal(tmp_path, n_null):
     if n_null > 1:
         assert f"and {n_null - 1} more problem(s)" in text
     assert "5 point(s) are still readable" in text
+
+
+def test_quick_check_page_report_quotes_the_first_problem_and_counts_the_rest(tmp_path, big_store):
+    path = tmp_path / "q.sqlite"
+    shutil.copy(big_store, path)
+    leaves = _leaves(path)
+    first_rowid = [1 + sum(n for _, n in leaves[:k]) for k in range(len(leaves))]
+    swapped = (10, 40, 70)
+    with path.open("r+b") as fh:  # swap the first two cell pointers (after the 8-byte header)
+        for k in swapped:
+            fh.seek((leaves[k][0] - 1) * 4096 + 8)
+            two = fh.read(4)
+            fh.seek((leaves[k][0] - 1) * 4096 + 8)
+            fh.write(two[2:] + two[:2])
+    # every row is still intact, only out of order: SQLite's report, one line per page
+    report = [r[0] for r in _query(path, "PRAGMA quick_check")]
+    lines = [ln for r in report for ln in r.splitlines()]
+    assert lines[0] == "*** in database main ***"  # a heading, not a problem
+    problems = lines[1:]
+    assert sorted(problems) == sorted(
+        f"On tree page {leaves[k][0]} cell 0: Rowid {first_rowid[k] + 1} out of order"
+        for k in swapped
+    )
+    with pytest.raises(DataError, match="is damaged") as info:
+        ResultStore(path)
+    text = str(info.value)
+    assert f"(quick_check: {problems[0]} and 2 more problem(s))" in text
+    assert "***" not in text and f"{N_BIG} point(s) are still readable" in text
 
 
 def test_unreadable_meta_page_is_reported_as_damage(tmp_path, big_store):

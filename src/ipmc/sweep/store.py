@@ -208,17 +208,29 @@ class StoreLock:
         self.release()
 
 
+def _max_rowid(con: sqlite3.Connection) -> int | None:
+    """The largest rowid of ``points`` (None if it is empty), even if its last page is damaged.
+
+    Asked of the table, else of its primary-key index (which holds every row's rowid: rowids
+    grow past the number of rows when points are rewritten, e.g. retried errors), else bounded
+    by the file size (64 rows per page, more than a page of store rows holds).
+    """
+    for sql in (
+        "SELECT MAX(rowid) FROM points",
+        "SELECT MAX(rowid) FROM points INDEXED BY sqlite_autoindex_points_1",
+    ):
+        with contextlib.suppress(sqlite3.DatabaseError):
+            return con.execute(sql).fetchone()[0]
+    return 64 * int(con.execute("PRAGMA page_count").fetchone()[0])
+
+
 def _salvage_rows(con: sqlite3.Connection) -> Iterator[tuple]:
     """Every row of ``points`` that can still be read, in rowid order, skipping damaged ones.
 
     Reads rowid blocks and splits a block that raises ``DatabaseError`` down to single rows,
     so the rows on intact pages are all recovered; a row whose JSON does not parse is skipped.
     """
-    try:
-        hi = con.execute("SELECT MAX(rowid) FROM points").fetchone()[0]
-    except sqlite3.DatabaseError:
-        page_count = con.execute("PRAGMA page_count").fetchone()[0]
-        hi = 64 * int(page_count)
+    hi = _max_rowid(con)
     if hi is None:
         return
     stack = [(int(a), min(int(a) + 1024, int(hi) + 1)) for a in range(0, int(hi) + 1, 1024)]
