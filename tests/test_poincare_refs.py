@@ -309,3 +309,97 @@ def test_stability_limits_validation_branches():
     # the unperturbed start falls (|0.5·3| > 1): refused before searching
     with pytest.raises(ConvergenceError, match="already fails"):
         stability_limits(m, [3.0, 0.0], 0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# documented defaults and edges the tests above do not reach (mutation survivors)
+# --------------------------------------------------------------------------------------------
+def test_fixed_point_checks_scale_even_when_the_guess_is_already_the_fixed_point():
+    m = LinearReturnMap(np.array([[0.5]]), np.zeros(1), q_star=[1.0])
+    assert fixed_point(m, 0.0, [1.0]).iterations == 0  # F(q*) = 0: no Newton step taken
+    with pytest.raises(ParameterError, match="scale must be > 0"):
+        fixed_point(m, 0.0, [1.0], scale=0.0)
+
+
+def test_fixed_point_max_halvings_counts_the_halvings_tried():
+    # ArctanMap(1.5) from 4.5: d = 3, Newton step δq = −(1 + d²)·arctan d = −12.49; a shortened
+    # step λ·δq reduces |arctan(d + λ δq)| below arctan 3 iff |3 − 12.49 λ| < 3, i.e. λ < 0.480:
+    # λ = 1 and 1/2 fail, λ = 1/4 (two halvings) is the first accepted step
+    assert abs(3 - 0.5 * 10 * np.arctan(3.0)) > 3 > abs(3 - 0.25 * 10 * np.arctan(3.0))
+    fp = fixed_point(ArctanMap(1.5), 0.0, [4.5], max_halvings=2, tol=1e-12)
+    assert fp.q[0] == pytest.approx(1.5, abs=1e-11)
+    with pytest.raises(ConvergenceError, match="no Newton step reduces"):
+        fixed_point(ArctanMap(1.5), 0.0, [4.5], max_halvings=1)
+
+
+def test_fixed_point_accepts_a_slight_increase_after_seven_halvings():
+    # q⁺ = q/2 (F = −q/2, Newton step −q exact) with a projection that reflects every trial
+    # point about the guess 1: the trial 1 − λ lands on 1 + λ, residual (1 + λ)/2 > 1/2 for
+    # every λ. The documented rule accepts, after 7 halvings (λ = 1/128), a residual below
+    # 1.5 × the current one: (1 + 1/128)/2 = 0.50390625
+    m = LinearReturnMap(np.array([[0.5]]), np.zeros(1))
+
+    def reflect(q):
+        return 2.0 - q
+
+    with pytest.raises(ConvergenceError, match="residual ‖P.q.−q‖∞ = 0.504 "):
+        fixed_point(m, 0.0, [1.0], project=reflect, max_iter=1, max_halvings=7)
+    with pytest.raises(
+        ConvergenceError, match=r"no Newton step reduces the residual .‖P.q.−q‖∞ = 0.5\)"
+    ):
+        fixed_point(m, 0.0, [1.0], project=reflect, max_iter=1, max_halvings=6)
+
+
+class _Recording:
+    """Wraps a map and records every state it is stepped from."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.state_names = inner.state_names
+        self.starts = []
+
+    def step(self, q, u):
+        self.starts.append(np.array(q, dtype=float))
+        return self.inner.step(q, u)
+
+
+def test_stability_limits_default_first_trial_is_1e_3_of_the_scale():
+    # documented default: initial = 1e-3 × scale of q* (here |q*| = 50 → δ₁ = 0.05)
+    m = _Recording(LinearReturnMap(np.array([[0.5]]), np.zeros(1), q_star=[50.0], fall_radius=1.0))
+    lim = stability_limits(m, [50.0], 0.0, n_steps=1, signs=(1,), rtol=1e-9)
+    assert m.starts[0][0] == 50.0  # the unperturbed check first
+    assert m.starts[1][0] - 50.0 == pytest.approx(0.05, rel=1e-12)
+    assert m.starts[2][0] - 50.0 == pytest.approx(0.10, rel=1e-12)  # then doubled
+    assert lim.limits[0] == pytest.approx(2.0, rel=1e-8)  # |0.5 δ| ≤ 1
+
+
+@pytest.mark.parametrize(("radius", "finite"), [(900.0, True), (1500.0, False)])
+def test_stability_limits_default_largest_trial_is_1e3_of_the_scale(radius, finite):
+    # q⁺ = q (deviation kept): falls iff δ > radius; δ is tried up to 1e3 × |q*| = 1000
+    m = LinearReturnMap(np.array([[1.0]]), np.zeros(1), q_star=[1.0], fall_radius=radius)
+    lim = stability_limits(m, [1.0], 0.0, n_steps=1, signs=(1,), rtol=1e-9)
+    if finite:
+        assert lim.limits[0] == pytest.approx(radius, rel=1e-8)
+    else:
+        assert np.isinf(lim.limits[0])
+
+
+def test_stability_limits_initial_equal_to_max_perturbation_is_allowed():
+    # "0 < initial ≤ max_perturbation": equality is a valid one-point search range
+    m = LinearReturnMap(np.array([[1.0]]), np.zeros(1), fall_radius=0.3)
+    lim = stability_limits(m, [0.0], 0.0, n_steps=1, initial=0.5, max_perturbation=0.5, rtol=1e-9)
+    assert lim.limits[0] == pytest.approx(0.3, rel=1e-8)
+    lim = stability_limits(m, [0.0], 0.0, n_steps=1, initial=0.2, max_perturbation=0.2)
+    assert np.isinf(lim.limits[0])
+
+
+def test_dlqr_accepts_nested_lists_and_a_flat_gamma_list():
+    # array_like inputs (as printed in the chapter): the same gain as python-control's
+    A, B, Q = _system()
+    K, S, _ = dlqr(A.tolist(), B.tolist(), Q.tolist(), 0.7)
+    K_ref, S_ref, _ = control.dlqr(A, B, Q, 0.7 * np.eye(2))
+    assert np.allclose(K, K_ref, rtol=1e-9, atol=1e-12)
+    assert np.allclose(S, S_ref, rtol=1e-9, atol=1e-12)
+    K1, _, _ = dlqr(A.tolist(), B[:, 0].tolist(), Q.tolist(), 0.7)
+    K1_ref, _, _ = control.dlqr(A, B[:, :1], Q, 0.7)
+    assert K1.shape == (1, 3) and np.allclose(K1, K1_ref, rtol=1e-9, atol=1e-12)
