@@ -307,7 +307,10 @@ def _sqlite_file(path: Path, *tables: str) -> Path:
     [
         (lambda p: p.write_bytes(b""), r"is an empty file \(0 bytes\)"),
         (lambda p: p.write_bytes(b"x"), r"not an SQLite file: it starts with b'x'"),
-        (lambda p: p.write_bytes(b"plain text, no database " * 40), "not an SQLite file"),
+        (
+            lambda p: p.write_bytes(b"plain text, no database " * 40),
+            r"not an SQLite file: it starts with b'plain te'\)",
+        ),
         (
             lambda p: p.write_bytes(store_mod._SQLITE_MAGIC + b"\xee" * 5000),
             "is not a readable sweep store: file is not a database",
@@ -879,11 +882,8 @@ def test_load_results_columns_and_values(tmp_path):
     ]
     tb = load_results(path, traceback=True)
     assert list(tb.columns) == [*df.columns, "traceback"] and tb["traceback"].tolist() == ["TB", ""]
-    for salvaged in (
-        load_results(path, salvage=True),
-        load_results(path, salvage=True, traceback=True),
-    ):
-        pd.testing.assert_frame_equal(salvaged[df.columns], df)
+    pd.testing.assert_frame_equal(load_results(path, salvage=True), df)  # same columns, order
+    pd.testing.assert_frame_equal(load_results(path, salvage=True, traceback=True), tb)
 
 
 def test_store_info_against_sqlite_aggregates(tmp_path):
