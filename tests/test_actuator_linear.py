@@ -297,3 +297,12 @@ def test_unit_counts_beyond_buildable_need_allow_extreme_and_say_so():
     with pytest.raises(ParameterError, match="must be an integer") as info:
         LinearActuator(n_parallel=1.5)
     assert "allow_extreme" not in str(info.value)  # a fraction is no "too many" case
+
+
+def test_step_max_samples_two_is_the_smallest_record():
+    # duration = dt gives the two samples t = 0 and t = dt: the smallest record allowed
+    act = LinearActuator()
+    r = act.step(voltage=1.0, duration=0.1, dt=0.1, max_samples=2)
+    assert r.time.tolist() == pytest.approx([0.0, 0.1], abs=1e-15)
+    with pytest.raises(ParameterError, match="max_samples"):
+        act.step(voltage=1.0, duration=0.1, dt=0.1, max_samples=1)
