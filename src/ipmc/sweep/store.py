@@ -208,17 +208,29 @@ class StoreLock:
         self.release()
 
 
+def _max_rowid(con: sqlite3.Connection) -> int | None:
+    """The largest rowid of ``points`` (None if it is empty), even if its last page is damaged.
+
+    Asked of the table, else of its primary-key index (which holds every row's rowid: rowids
+    grow past the number of rows when points are rewritten, e.g. retried errors), else bounded
+    by the file size (64 rows per page, more than a page of store rows holds).
+    """
+    for sql in (
+        "SELECT MAX(rowid) FROM points",
+        "SELECT MAX(rowid) FROM points INDEXED BY sqlite_autoindex_points_1",
+    ):
+        with contextlib.suppress(sqlite3.DatabaseError):
+            return con.execute(sql).fetchone()[0]
+    return 64 * int(con.execute("PRAGMA page_count").fetchone()[0])
+
+
 def _salvage_rows(con: sqlite3.Connection) -> Iterator[tuple]:
     """Every row of ``points`` that can still be read, in rowid order, skipping damaged ones.
 
     Reads rowid blocks and splits a block that raises ``DatabaseError`` down to single rows,
     so the rows on intact pages are all recovered; a row whose JSON does not parse is skipped.
     """
-    try:
-        hi = con.execute("SELECT MAX(rowid) FROM points").fetchone()[0]
-    except sqlite3.DatabaseError:
-        page_count = con.execute("PRAGMA page_count").fetchone()[0]
-        hi = 64 * int(page_count)
+    hi = _max_rowid(con)
     if hi is None:
         return
     stack = [(int(a), min(int(a) + 1024, int(hi) + 1)) for a in range(0, int(hi) + 1, 1024)]
@@ -226,10 +238,14 @@ def _salvage_rows(con: sqlite3.Connection) -> Iterator[tuple]:
     while stack:
         a, b = stack.pop()
         try:
-            rows = con.execute(
-                f"SELECT {_COLUMNS} FROM points WHERE rowid >= ? AND rowid < ? ORDER BY rowid",
-                (a, b),
-            ).fetchall()
+            if b - a == 1:  # one row: a direct lookup, which does not step onto the next page
+                rows = con.execute(f"SELECT {_COLUMNS} FROM points WHERE rowid = ?", (a,))
+            else:
+                rows = con.execute(
+                    f"SELECT {_COLUMNS} FROM points WHERE rowid >= ? AND rowid < ? ORDER BY rowid",
+                    (a, b),
+                )
+            rows = rows.fetchall()
         except sqlite3.DatabaseError:
             if b - a > 1:
                 m = (a + b) // 2
@@ -244,6 +260,15 @@ def _salvage_rows(con: sqlite3.Connection) -> Iterator[tuple]:
             yield tuple(row)
 
 
+def _uri(path: Path, mode: str) -> str:
+    """SQLite URI of ``path`` opened in ``mode`` (``ro``, ``rw``, ``rwc``).
+
+    The path is percent-encoded (:meth:`pathlib.Path.as_uri`): a ``#``, ``?`` or ``%`` in a
+    file or folder name is part of the name, not the start of a URI fragment or query.
+    """
+    return f"{path.resolve().as_uri()}?mode={mode}"
+
+
 def _readonly_uri(path: Path) -> str:
     """URI that reads ``path`` without creating or changing any file.
 
@@ -251,7 +276,7 @@ def _readonly_uri(path: Path) -> str:
     they are missing; when no writer is active (no ``-wal`` file) the file is opened as
     immutable instead, which creates nothing.
     """
-    uri = f"file:{path.resolve()}?mode=ro"
+    uri = _uri(path, "ro")
     wal = path.with_name(path.name + "-wal")
     with path.open("rb") as fh:
         header = fh.read(20)
@@ -372,12 +397,12 @@ class ResultStore:
             if not create or readonly:
                 raise DataError(f"no sweep store at {str(self.path)!r}")
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            uri = f"file:{self.path.resolve()}?mode=rwc"
+            uri = _uri(self.path, "rwc")
         else:
             if self.path.is_dir():
                 raise DataError(f"sweep store {str(self.path)!r} is a directory, not a file")
             _check_header(self.path)
-            uri = _readonly_uri(self.path) if readonly else f"file:{self.path.resolve()}?mode=rw"
+            uri = _readonly_uri(self.path) if readonly else _uri(self.path, "rw")
         try:
             self._con = sqlite3.connect(uri, uri=True, timeout=30.0)
         except sqlite3.Error as exc:
