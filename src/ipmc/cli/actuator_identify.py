@@ -74,8 +74,6 @@ def identify_film(
     """
     import time
 
-    import numpy as np
-
     import ipmc
     from ipmc.errors import ParameterError
     from ipmc.identify import fit_circuit, identify_actuator, load_table
@@ -136,7 +134,7 @@ def identify_film(
         circuit = fit_circuit(current.u[:, 0], current.y[:, 0], current.dt)
         prov["current_data"] = f"{voltage.name} column {current_col}"
     if hammerstein:
-        prov.update(_hammerstein_fits(ho, f_est, f_val, np))
+        prov.update(_hammerstein_fits(ho, f_est, f_val))
     model = ident.to_ion(name, label=label, circuit=circuit, provenance=prov)
     path = model.to_file(out)
     info(f"ion model {name!r} written to {path}")
@@ -158,27 +156,30 @@ def identify_film(
             typer.echo(f"{k:28s} {v:.6g}" if isinstance(v, float) else f"{k:28s} {v}")
 
 
-def _holdout_fit(sys: object, rec: object, fit_percent) -> float:
+def _holdout_fit(sys: object, rec: object, fit_percent, u: object = None) -> float:
+    """Fit [%] of ``sys`` on ``rec`` (input ``u``, default ``rec.u``), initial state by least squares."""
     import numpy as np
 
     from ipmc.identify import _sim
 
     A, B, C, D = _sim.discrete_matrices(sys, rec.dt)
-    y0 = _sim.dsim(A, B, C, D, rec.u)
+    y0 = _sim.dsim(A, B, C, D, rec.u if u is None else u)
     O = _sim.free_response(A, C, rec.n_samples).reshape(-1, A.shape[0])
     x0, *_ = np.linalg.lstsq(O, (rec.y - y0).T.reshape(-1), rcond=None)
     return float(fit_percent(rec.y[:, 0], y0[:, 0] + O @ x0))
 
 
-def _hammerstein_fits(ho, f_est, f_val, np) -> dict[str, str]:
+def _hammerstein_fits(ho, f_est, f_val) -> dict[str, str]:
+    """The static map at P2's input fitted on ``f_est``, scored on ``f_val`` like the linear P2."""
     from ipmc.identify import Hammerstein
-
-    h = Hammerstein(linear=ho.P2).fit(f_est.u[:, 0], f_est.y[:, 0], f_est.dt)
     from ipmc.identify.metrics import fit_percent
 
-    yh = h.predict(f_val.u[:, 0])
+    h = Hammerstein(linear=ho.P2).fit(f_est.u[:, 0], f_est.y[:, 0], f_est.dt)
+    v = h.nonlinearity(f_val.u[:, 0])
+    fit = _holdout_fit(h.linear_, f_val, fit_percent, u=v)
     return {
-        "hammerstein_P2_holdout_percent": f"{float(fit_percent(f_val.y[:, 0], yh)):.4f}",
+        "hammerstein_P2_holdout_percent": f"{fit:.4f}",
         "hammerstein_note": "static map at P2's input fitted on the load record's first 2/3 "
-        "(zero initial state on the last 1/3); the ion model itself is the linear P1, P2",
+        "(P2 fixed), scored on the last 1/3 like the linear P2 (initial state by least "
+        "squares); the ion model itself is the linear P1, P2",
     }

@@ -320,7 +320,11 @@ def _bandwidth(den: np.ndarray) -> float:
 
 
 def trim_coefficients(
-    sys: object, bandwidth: float | None = None, rtol: float = 1e-2
+    sys: object,
+    bandwidth: float | None = None,
+    rtol: float = 1e-2,
+    *,
+    max_zero: float | None = None,
 ) -> control.TransferFunction:
     """Drop negligible leading numerator coefficients, judged at the bandwidth (chapter §8.3.2).
 
@@ -339,6 +343,13 @@ def trim_coefficients(
         frequency: 254 rad/s for Eq. 8.1's P2).
     rtol : float
         Relative size below which a leading term is dropped.
+    max_zero : float, optional
+        Largest zero magnitude [rad/s] the data can determine (:func:`identify_actuator`
+        passes the Nyquist frequency ``π/dt``). Leading terms are also dropped while the
+        numerator has a zero beyond it: under :func:`d2c` such a zero is the image of the
+        discrete sampling zero near ``z = −1`` and its place (and sign) is set by the noise,
+        not by the plant. Dropping the leading term removes the farthest zero and keeps the
+        DC gain. ``None``: no such rule.
 
     Returns
     -------
@@ -349,6 +360,14 @@ def trim_coefficients(
     >>> P2 = control.tf([0.035, -3.49e3, -1.23e6, -3.81e6], [1, 7.19, 6.49e4, 4.14e5, 1.33e6])
     >>> relative_degree(P2), relative_degree(trim_coefficients(P2))
     (1, 2)
+
+    A zero at 1.2·10⁴ rad/s (2 % of the s² term at 254 rad/s, so ``rtol`` keeps it) lies
+    beyond the Nyquist frequency of 1 ms samples (3142 rad/s):
+
+    >>> P2 = control.tf([-0.29, -3.5e3, -1.23e6, -3.81e6], [1, 7.19, 6.49e4, 4.14e5, 1.33e6])
+    >>> relative_degree(trim_coefficients(P2)), relative_degree(
+    ...     trim_coefficients(P2, max_zero=np.pi / 1e-3))
+    (1, 2)
     """
     num, den = tf_coeffs(sys)
     rtol = check_positive("rtol", rtol)
@@ -356,8 +375,13 @@ def trim_coefficients(
     k = np.arange(num.size - 1, -1, -1)
     mag = np.abs(num) * wc**k
     top = mag.max()
+    zmax = None if max_zero is None else check_positive("max_zero", max_zero, "rad/s")
+
+    def unresolved(c: np.ndarray) -> bool:
+        return zmax is not None and bool(np.max(np.abs(np.roots(c))) > zmax)
+
     lead = 0
-    while lead < num.size - 1 and mag[lead] < rtol * top:
+    while lead < num.size - 1 and (mag[lead] < rtol * top or unresolved(num[lead:])):
         lead += 1
     return control.tf(num[lead:], den)
 

@@ -13,7 +13,10 @@
    40 Hz resonance cancels), DC gain matched; ``F`` by ZOH (the voltage is held between samples);
 
 each continuous model trimmed of negligible leading numerator coefficients
-(:func:`~ipmc.identify.trim_coefficients`: the chapter's "relative degree 1 → 2" for P2).
+(:func:`~ipmc.identify.trim_coefficients`: the chapter's "relative degree 1 → 2" for P2), and
+of zeros beyond the Nyquist frequency ``π/dt``, which the samples do not determine (with a
+nonlinear plant or a multi-level load the far zero of P2 lands at 5–15·10³ rad/s, of either
+sign, where the coefficient rule keeps it; P2⁻¹ would then be unstable or amplify the noise).
 The result can be registered as a new counterion model
 (:meth:`ActuatorIdentification.register`), after which every ``ion=`` argument of the
 package accepts its name.
@@ -278,8 +281,9 @@ def identify_actuator(
     res_P2 = n4sid(uf, yf, load_data.dt, order=order_P2, horizon=horizon, **kw)
     P_raw = _continuous(res_P)
     P2_raw = _continuous(res_P2)
-    P = trim_coefficients(P_raw, rtol=trim_rtol)
-    P2 = trim_coefficients(P2_raw, rtol=trim_rtol)
+    # Zeros beyond the Nyquist frequency are not determined by the samples (convert.py).
+    P = trim_coefficients(P_raw, rtol=trim_rtol, max_zero=np.pi / voltage_data.dt)
+    P2 = trim_coefficients(P2_raw, rtol=trim_rtol, max_zero=np.pi / load_data.dt)
     if p1_method not in ("auto", "divide", "filter"):
         raise ParameterError(f"p1_method must be 'auto', 'divide' or 'filter', got {p1_method!r}")
     res_P1 = None
