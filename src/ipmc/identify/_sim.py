@@ -1,8 +1,10 @@
 """Fast discrete-time simulation and the least-squares fit of B, D, x0 (private).
 
-Both rely on the modal form ``A = V Λ V⁻¹``: every mode is a first-order recursion run by
-``scipy.signal.lfilter`` (compiled), so a simulation costs O(N·n) with no Python loop over
-samples; of a complex-conjugate pair only one mode is filtered (the other is its conjugate).
+Both rely on the modal form ``A = V Λ V⁻¹``: every mode is a first-order recursion, compiled
+(``scipy.signal.lfilter`` in the simulator; :func:`ipmc.identify._kernels.modal_filter`, every
+input through every mode in one call, in the regressor), so a simulation costs O(N·n) with no
+Python loop over samples; of a complex-conjugate pair only one mode is filtered (the other is
+its conjugate).
 When ``V`` is badly conditioned (near-defective ``A``) a plain state recursion is used instead.
 The simulator itself lives in :mod:`ipmc._lti` (level 0, shared with the actuator models);
 :func:`dsim` is re-exported here.
@@ -16,8 +18,7 @@ from __future__ import annotations
 
 import control
 import numpy as np
-import scipy.linalg as sla
-import scipy.signal as sps
+from scipy.linalg import lapack
 
 from ipmc import _lti
 from ipmc._lti import dsim, modal
@@ -58,13 +59,33 @@ def free_response(
         part = np.stack(rows, axis=1) if rows else np.zeros((p, 0, n))
     else:
         lam, V, Vi, sel, w = md
-        P = _lti.powers(lam[sel], n_samples)  # (K, nsel), K ≤ n_samples
-        CVw = (C @ V)[:, sel] * w[None, :]
-        part = np.stack([np.real((P * CVw[q][None, :]) @ Vi[sel]) for q in range(p)])
+        P = _powers(lam[sel], n_samples)  # (K, nsel), K ≤ n_samples
+        part = _free_from_powers(P, (C @ V)[:, sel] * w[None, :], Vi[sel])
     if not full:
         return part
     out = np.zeros((p, n_samples, n))
     out[:, : part.shape[1]] = part
+    return out
+
+
+def _free_from_powers(P: np.ndarray, CVw: np.ndarray, Vis: np.ndarray) -> np.ndarray:
+    """``O[q, k, l] = Re Σ_r CVw[q, r] P[k, r] Vis[r, l]``: the free response, shape (p, K, n)."""
+    return np.stack([np.real((P * CVw[q][None, :]) @ Vis) for q in range(CVw.shape[0])])
+
+
+def _powers(lam: np.ndarray, n_samples: int) -> np.ndarray:
+    """:func:`ipmc._lti.powers` (``λ_rᵏ`` below the decay length) by one cumulative product.
+
+    The same recursion ``λᵏ = λ·λᵏ⁻¹`` as the filter there, so the same floats, without a
+    filter call per mode.
+    """
+    lam = np.asarray(lam, complex)
+    K = _lti.decay_length(lam, n_samples)
+    out = np.empty((K, lam.size), dtype=complex)
+    if K:
+        out[0] = 1.0
+        out[1:] = lam[None, :]
+        np.cumprod(out, axis=0, out=out)
     return out
 
 
@@ -115,17 +136,19 @@ def _regressor_blocks(A, C, u, feedthrough, with_x0, chunk, md=False):
     # filter of input i.
     G = [CVw[q][:, None] * Vi[sel] for q in range(p)]
     zi = np.zeros((m, ls.size), dtype=complex)
-    O = free_response(A, C, N, md, full=False) if with_x0 else None
+    O = _free_from_powers(_powers(ls, N), CVw, Vi[sel]) if with_x0 else None
     K = O.shape[1] if with_x0 else 0
+    from ipmc.identify._kernels import modal_filter  # lazily: numba costs start-up time
+
+    ls = np.ascontiguousarray(ls)
     for a in range(0, N, chunk):
         b = min(a + chunk, N)
         L = b - a
         blk = np.zeros((p, L, k))
+        Fall = np.empty((m, L, ls.size), dtype=complex)
+        modal_filter(np.ascontiguousarray(u[a:b]), ls, zi, Fall)
         for i in range(m):
-            F = np.empty((L, ls.size), dtype=complex)
-            for r, lr in enumerate(ls):
-                F[:, r], zf = sps.lfilter([0.0, 1.0], [1.0, -lr], u[a:b, i], zi=zi[i, r : r + 1])
-                zi[i, r] = zf[0]
+            F = Fall[i]
             for q in range(p):
                 blk[q, :, i * n : (i + 1) * n] = np.real(F @ G[q])
         if feedthrough:
@@ -181,9 +204,14 @@ def fit_bdx0_sim(
         if simulate and N <= chunk:
             kept.append(flat)
         M = rows if R is None else np.vstack([R, rows])
-        R = sla.qr(M, mode="r", overwrite_a=True, check_finite=False)[0][: k + 1]
+        # LAPACK's QR directly (scipy.linalg.qr's checks cost more than the factorisation
+        # on a record of 10³ samples); R is its upper triangle.
+        qr, _, _, info = lapack.dgeqrf(M, overwrite_a=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"QR of the regressor failed (LAPACK info {info})")
+        R = np.triu(qr[: k + 1])
     k = R.shape[1] - 1
-    theta = np.linalg.lstsq(R[:k, :k], R[:k, k], rcond=None)[0]
+    theta = _solve_r(R[:k, :k], R[:k, k])
     B = theta[: n * m].reshape(n, m, order="F")
     j = n * m
     if feedthrough:
@@ -199,6 +227,20 @@ def fit_bdx0_sim(
         else:
             yhat = dsim(A, B, C, D, u, x0, md=md)
     return B, D, x0, yhat
+
+
+def _solve_r(R: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``R⁻¹ b`` for the triangular factor of the regressor; least squares if R is near-singular.
+
+    A back substitution when the diagonal is well away from zero (``|r_ii| > 1e-10 max|r_jj|``),
+    else the minimum-norm least-squares solution (``numpy.linalg.lstsq``), as before.
+    """
+    d = np.abs(np.diagonal(R))
+    if d.size and d.min() > 1e-10 * d.max():
+        x, info = lapack.dtrtrs(R, b)
+        if info == 0 and np.all(np.isfinite(x)):
+            return x
+    return np.linalg.lstsq(R, b, rcond=None)[0]
 
 
 def discrete_matrices(

@@ -41,6 +41,7 @@ Unstable poles are kept unless ``enforce_stability=True`` (as MATLAB's ``n4sid``
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -49,6 +50,7 @@ import control
 import numpy as np
 import scipy.fft as sfft
 import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from ipmc._validate import check_int, check_positive, check_range
 from ipmc.errors import DataError, IdentificationError, ParameterError
@@ -67,6 +69,7 @@ ORDER_SCORE_RTOL = 0.05  # smallest order within 5 % of the best held-out score
 ORDER_SCORE_ATOL = 1e-12  # normalised MSE below which every candidate counts as exact
 HORIZON_SCORE_RTOL = 0.01  # of horizons within 1 % of the best score, the longest
 HOLDOUT = 1.0 / 3.0
+DIRECT_GRAM_WORK = 250_000  # L·d²·M multiply-adds below which the Gram is summed directly
 DETRENDS = ("none", "mean", "linear")
 
 
@@ -78,7 +81,12 @@ class SubspaceResult:
     ----------
     model : control.StateSpace
         Discrete-time model (``model.dt`` is the sample time [s]); inputs and outputs in the
-        units of the data.
+        units of the data. Built from ``matrices`` on first access (a python-control object
+        costs more than the identification of a short record).
+    matrices : tuple of ndarray
+        ``(A, B, C, D)`` of ``model``.
+    dt : float
+        Sample time [s].
     x0 : ndarray, shape (n,)
         Estimated initial state of ``model`` at the first sample.
     singular_values : ndarray
@@ -118,7 +126,8 @@ class SubspaceResult:
     ['detrend', 'dt_s', 'fit_percent', 'horizon', 'order', 'reflected_poles', 'spectral_radius', 'u_offset', 'y_offset']
     """
 
-    model: control.StateSpace
+    matrices: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    dt: float
     x0: np.ndarray
     singular_values: np.ndarray
     order: int
@@ -133,17 +142,20 @@ class SubspaceResult:
     y_offset: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stability_enforced: bool = False
     reflected_poles: int = 0
+    _model: object = field(default=None, init=False, repr=False, compare=False)
 
     @property
-    def dt(self) -> float:
-        """Sample time [s]."""
-        return float(self.model.dt)
+    def model(self) -> control.StateSpace:
+        """The discrete-time model (``control.StateSpace``, ``dt`` = the sample time [s])."""
+        if self._model is None:
+            object.__setattr__(self, "_model", control.ss(*self.matrices, self.dt))
+        return self._model
 
     def _inputs(self, u: object) -> np.ndarray:
-        m = self.model
+        m_in = self.matrices[1].shape[1]
         uu = np.asarray(u, float).reshape(np.shape(u)[0], -1)
-        if uu.shape[1] != m.ninputs:
-            raise DataError(f"u has {uu.shape[1]} input columns but the model has {m.ninputs}")
+        if uu.shape[1] != m_in:
+            raise DataError(f"u has {uu.shape[1]} input columns but the model has {m_in}")
         if self.u_offset.size:
             uu = uu - self.u_offset[None, :]
         return uu
@@ -154,9 +166,8 @@ class SubspaceResult:
         The removed offsets (``detrend``) are subtracted from ``u`` and added to the output,
         so ``u`` and the result are in the units and levels of the data.
         """
-        m = self.model
         y = _sim.dsim(
-            m.A, m.B, m.C, m.D, self._inputs(u), None if x0 is None else np.asarray(x0, float)
+            *self.matrices, self._inputs(u), None if x0 is None else np.asarray(x0, float)
         )
         return y + self.y_offset[None, :] if self.y_offset.size else y
 
@@ -191,8 +202,8 @@ class SubspaceResult:
         if Y.shape != ysim.shape:
             raise DataError(f"y has shape {Y.shape} but the model gives {ysim.shape}")
         if initial == "estimate" and self.order:
-            m = self.model
-            O = _sim.free_response(np.asarray(m.A), np.asarray(m.C), Y.shape[0])
+            A, _, C, _ = self.matrices
+            O = _sim.free_response(A, C, Y.shape[0])
             Phi = O.reshape(-1, self.order)  # (p·N, n), output-major
             x0, *_ = np.linalg.lstsq(Phi, (Y - ysim).T.reshape(-1), rcond=None)
             ysim = ysim + (Phi @ x0).reshape(Y.shape[1], -1).T
@@ -206,11 +217,12 @@ class SubspaceResult:
         lists in the units of the data.
         """
         fit = np.atleast_1d(self.fit_percent)
-        rho = float(np.max(np.abs(np.linalg.eigvals(self.model.A)))) if self.order else 0.0
+        A = self.matrices[0]
+        rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if self.order else 0.0
         return {
             "order": int(self.order),
             "horizon": int(self.horizon),
-            "dt_s": self.dt,
+            "dt_s": float(self.dt),
             "fit_percent": float(fit[0]),
             "spectral_radius": rho,
             "detrend": self.detrend,
@@ -252,6 +264,9 @@ def _correlations(w: np.ndarray, n_lags: int, ncol: int, block: int = 1 << 16) -
         nfft = sfft.next_fast_len(z.shape[0], real=True)
         Fx = np.conj(sfft.rfft(x, n=nfft, axis=0))
         Fz = sfft.rfft(z, n=nfft, axis=0)
+        if d <= 4:  # every channel pair in one inverse transform
+            r += sfft.irfft(Fx[:, :, None] * Fz[:, None, :], n=nfft, axis=0)[:n_lags]
+            continue
         for i in range(d):
             r[:, i, :] += sfft.irfft(Fx[:, i : i + 1] * Fz, n=nfft, axis=0)[:n_lags]
     return r
@@ -283,46 +298,92 @@ def block_gram(w: np.ndarray, n_lags: int) -> np.ndarray:
     >>> bool(np.allclose(block_gram(w, 4), H @ H.T))
     True
     """
-    N, d = w.shape
     L = n_lags
+    return _gather(_gram_blocks(w, L))
+
+
+def _gram_blocks(w: np.ndarray, L: int) -> np.ndarray:
+    """``K[a, i, j, δ]`` = Gram entry of rows (lag a, channel i) and (lag a + δ, channel j).
+
+    Filled for a + δ < L (the upper block triangle; the rest of ``K`` is not used). The first
+    block row is a set of cross-correlations (:func:`_correlations`); down each block
+    diagonal the entries follow from the first by the cumulative sum of
+    ``w[t+M, i] w[t+M+δ, j] − w[t, i] w[t+δ, j]`` over t < a, all pairs at once.
+    """
+    N, d = w.shape
     M = N - L + 1
+    if L * d * d * M <= DIRECT_GRAM_WORK:
+        # Short record: the direct sums cost less than the FFTs (and numpy's per-call
+        # overhead of this vectorised form); same numbers to rounding.
+        from ipmc.identify._kernels import gram_blocks_direct  # lazily: numba start-up
+
+        return gram_blocks_direct(np.ascontiguousarray(w), L)
     r = _correlations(w, L, M)  # (L, d, d)
-    # Cum[a, i, j, δ] = Σ_{t<a} (w[t+M, i] w[t+M+δ, j] − w[t, i] w[t+δ, j]), all pairs at once.
     head = np.zeros((2 * L, d))
     head[: min(2 * L, N)] = w[: min(2 * L, N)]
     tail = np.zeros((2 * L, d))
     nt = min(2 * L, N - M)
     tail[:nt] = w[M : M + nt]
-    win = np.lib.stride_tricks.sliding_window_view
-    Wt = win(tail, L, axis=0)[: L - 1]  # (L-1, d, L): Wt[a, j, δ] = tail[a+δ, j]
-    Wh = win(head, L, axis=0)[: L - 1]
-    E = tail[: L - 1, :, None, None] * Wt[:, None, :, :]
-    E -= head[: L - 1, :, None, None] * Wh[:, None, :, :]
-    C = np.zeros((L, d, d, L))
-    np.cumsum(E, axis=0, out=C[1:])
-    # Upper blocks (b ≥ a): G[a, i; b, j] = C[a, i, j, b − a] + r[b − a, i, j].
-    ai = np.arange(L)
-    D = ai[None, :] - ai[:, None]
-    Dc = np.maximum(D, 0)
-    Pu = C[ai[:, None], :, :, Dc] + r[Dc]  # (L, L, d, d)
-    full = np.where((D >= 0)[:, :, None, None], Pu, Pu.transpose(1, 0, 3, 2))
-    return np.ascontiguousarray(full.transpose(0, 2, 1, 3)).reshape(L * d, L * d)
+    lag = _lag_index(L)  # (L-1, L): a + δ
+    # E[a, i, j, δ] = tail[a, i] tail[a+δ, j] − head[a, i] head[a+δ, j]
+    E = tail[: L - 1, :, None, None] * tail[lag].transpose(0, 2, 1)[:, None, :, :]
+    E -= head[: L - 1, :, None, None] * head[lag].transpose(0, 2, 1)[:, None, :, :]
+    K = np.empty((L, d, d, L))
+    K[0] = 0.0
+    np.cumsum(E, axis=0, out=K[1:])
+    K += r.transpose(1, 2, 0)[None]
+    return K
+
+
+@functools.lru_cache(maxsize=16)
+def _lag_index(L: int) -> np.ndarray:
+    return np.add.outer(np.arange(L - 1), np.arange(L))
+
+
+@functools.lru_cache(maxsize=16)
+def _gather_index(L: int, d: int, s: int | None, m: int, p: int) -> np.ndarray:
+    """Flat indices into :func:`_gram_blocks`'s ``K`` (L lags, d channels) of a Gram matrix.
+
+    Rows: all ``L·d`` in lag-major order (``s is None``), or ``[U_f; U_p; Y_p; Y_f]`` at
+    horizon ``s`` (:func:`_perm`).
+    """
+    r = np.arange(L * d) if s is None else _perm(s, m, p)
+    a, c = r // d, r % d
+    up = a[:, None] <= a[None, :]  # entry in the upper block triangle: read it directly
+    lo = np.minimum(a[:, None], a[None, :])
+    dl = np.abs(a[:, None] - a[None, :])
+    ci = np.where(up, c[:, None], c[None, :])
+    cj = np.where(up, c[None, :], c[:, None])
+    flat = ((lo * d + ci) * d + cj) * L + dl
+    flat = flat.astype(np.int32 if L * L * d * d < 2**31 else np.int64)
+    flat.setflags(write=False)
+    return flat
+
+
+def _gather(K: np.ndarray, s: int | None = None, m: int = 0, p: int = 0) -> np.ndarray:
+    """The symmetric Gram matrix (:func:`_gather_index`'s rows) from ``K``."""
+    L, d = K.shape[0], K.shape[1]
+    return K.ravel()[_gather_index(L, d, s, m, p)]
 
 
 def _cholesky(G: np.ndarray) -> tuple[np.ndarray, float]:
-    scale = float(np.mean(np.diag(G)))
+    scale = float(np.trace(G)) / G.shape[0]
     for jitter in (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9):
-        try:
-            Gj = G + (jitter * scale) * np.eye(G.shape[0]) if jitter else G
-            return sla.cholesky(Gj, lower=True, check_finite=False), jitter
-        except np.linalg.LinAlgError:
-            continue
+        Gj = G + (jitter * scale) * np.eye(G.shape[0]) if jitter else G
+        # LAPACK's Cholesky directly: scipy.linalg.cholesky's checks cost more than the
+        # factorisation itself on short records.
+        Lc, info = lapack.dpotrf(Gj, lower=1, clean=1)
+        if info == 0:
+            return Lc, jitter
+        if info < 0:
+            raise IdentificationError(f"Cholesky of the data Gram matrix failed (info {info})")
     raise IdentificationError(
         "the data Gram matrix is not positive definite even with jitter; the input is not "
         "persistently exciting for this horizon (use a richer input, e.g. PRBS, or a smaller horizon)"
     )
 
 
+@functools.lru_cache(maxsize=64)
 def _perm(s: int, m: int, p: int) -> np.ndarray:
     """Row indices of [U_f; U_p; Y_p; Y_f] (lag-major rows a·d + c) in a larger Gram matrix."""
     d = m + p
@@ -331,12 +392,14 @@ def _perm(s: int, m: int, p: int) -> np.ndarray:
         return [a * d + c for a in lags for c in chans]
 
     uc, yc = range(m), range(m, d)
-    return np.array(
+    out = np.array(
         rows(range(s, 2 * s), uc)
         + rows(range(s), uc)
         + rows(range(s), yc)
         + rows(range(s, 2 * s), yc)
     )
+    out.setflags(write=False)  # cached: shared by every call
+    return out
 
 
 def choose_order(sv: np.ndarray, max_order: int, n_candidates: int = 1) -> tuple[list[int], str]:
@@ -532,12 +595,11 @@ def _scan(
 
     With ``n_fit == N`` the score is on the estimation data itself (short records).
     """
-    G = block_gram(w[:n_fit], 2 * max(horizons))
+    K = _gram_blocks(w[:n_fit], 2 * max(horizons))
     N = us.shape[0]
     for s in horizons:
-        idx = _perm(s, m, p)
         try:
-            Lfac, _ = _cholesky(G[np.ix_(idx, idx)])
+            Lfac, _ = _cholesky(_gather(K, s, m, p))
             with np.errstate(all="ignore"):
                 Umat, sv, W = _projection(Lfac, s, m, p, weighting)
         except (IdentificationError, np.linalg.LinAlgError) as exc:
@@ -732,8 +794,8 @@ def n4sid(
                 f"(horizon − 1)·outputs = {(s - 1) * p}"
             )
         horizons = [s]
-    su = float(np.sqrt(np.mean(U**2)))
-    sy = float(np.sqrt(np.mean(Y**2)))
+    su = math.sqrt(float(np.vdot(U, U)) / U.size)  # joint RMS of the inputs, of the outputs
+    sy = math.sqrt(float(np.vdot(Y, Y)) / Y.size)
     w = np.empty((N, d))  # [u/su, y/sy]; us and ys are views of it (memory O(N·(m+p)))
     np.divide(U, su, out=w[:, :m])
     np.divide(Y, sy, out=w[:, m:])
@@ -813,8 +875,7 @@ def n4sid(
     else:
         s_fin, n_fin = horizons[0], order
     # Final model on the whole record.
-    G = block_gram(w, 2 * s_fin)
-    Lfac, jitter = _cholesky(G[np.ix_(_perm(s_fin, m, p), _perm(s_fin, m, p))])
+    Lfac, jitter = _cholesky(_gather(_gram_blocks(w, 2 * s_fin), s_fin, m, p))
     with np.errstate(all="ignore"):
         Umat, sv, W = _projection(Lfac, s_fin, m, p, weighting)
         if n_fin > (s_fin - 1) * p:
@@ -843,8 +904,10 @@ def n4sid(
         hwhy += f"; Gram jitter {jitter:g} × mean diagonal (near-noise-free data)"
     if enforce_stability and reflected:
         why_o += f"; {reflected} unstable pole(s) reflected into the unit circle"
-    n_unstable = int(np.sum(np.abs(np.linalg.eigvals(A)) > 1.0)) if A.size else 0
-    if default_stability and n_unstable:
+    n_unstable = 0
+    if default_stability and A.size:  # counted only for the warning of the default
+        n_unstable = int(np.sum(np.abs(np.linalg.eigvals(A)) > 1.0))
+    if n_unstable:
         import warnings
 
         warnings.warn(
@@ -854,17 +917,20 @@ def n4sid(
             FutureWarning,
             stacklevel=2,
         )
-    model = control.ss(A, B / su, C * sy, D * sy / su, dt)
     yhat = yhat * sy
-    fit = _fit_percent(Y[:, 0] if p == 1 else Y, yhat[:, 0] if p == 1 else yhat)
+    # The NRMSE fit of metrics.fit_percent, without its checks (Y and ŷ are checked above).
+    fit = 100.0 * (
+        1.0 - np.linalg.norm(Y - yhat, axis=0) / np.linalg.norm(Y - Y.mean(axis=0), axis=0)
+    )
     return SubspaceResult(
-        model=model,
+        matrices=(A, B / su, C * sy, D * sy / su),
+        dt=dt,
+        fit_percent=float(fit[0]) if p == 1 else fit,
         x0=x0,
         singular_values=sv,
         order=n_fin,
         horizon=s_fin,
         weighting=weighting,
-        fit_percent=fit,
         order_reason=why_o,
         horizon_reason=hwhy,
         candidates=tuple(rows),
@@ -878,9 +944,7 @@ def n4sid(
 
 def _slowest(rows, s, n, us, ys, n_fit, m, p, weighting, w) -> float:
     """Angle [rad/sample] of the slowest mode of the order-n model at horizon s (head data)."""
-    G = block_gram(w[:n_fit], 2 * s)
-    idx = _perm(s, m, p)
-    Lfac, _ = _cholesky(G[np.ix_(idx, idx)])
+    Lfac, _ = _cholesky(_gather(_gram_blocks(w[:n_fit], 2 * s), s, m, p))
     with np.errstate(all="ignore"):
         Umat, sv, W = _projection(Lfac, s, m, p, weighting)
         A, _, _ = _ac(Umat, sv, W, n, p, False)

@@ -1,0 +1,89 @@
+"""Compiled inner loop of the B/D/x0 least-squares regressor (private; numba, ``cache=True``).
+
+:func:`modal_filter` runs every input through every mode of ``A = V Λ V⁻¹`` at once: the
+first-order recursions ``z_{k+1} = λ z_k + u_k`` that :func:`scipy.signal.lfilter` ran one call
+per (input, mode), the same arithmetic without a Python-level call per pair (on a record of
+10³ samples the calls cost more than the arithmetic). ``NUMBA_DISABLE_JIT=1`` runs the same
+code in plain Python.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["gram_blocks_direct", "modal_filter"]
+
+
+@njit(cache=True)
+def modal_filter(u: np.ndarray, lam: np.ndarray, zi: np.ndarray, out: np.ndarray) -> None:
+    """``out[i, k, r] = z_k`` with ``z_{k+1} = λ_r z_k + u[k, i]`` and ``z_0 = zi[i, r]``.
+
+    Parameters
+    ----------
+    u : ndarray, shape (L, m), float64, C-contiguous
+        Inputs, one column per input.
+    lam : ndarray, shape (R,), complex128
+        Modes λ_r.
+    zi : ndarray, shape (m, R), complex128
+        Initial filter states; overwritten with the final ones (``z_L``), so consecutive
+        blocks of a record continue the recursion.
+    out : ndarray, shape (m, L, R), complex128
+        Written in place.
+
+    Examples
+    --------
+    >>> out = np.empty((1, 3, 1), complex)
+    >>> zi = np.zeros((1, 1), complex)
+    >>> modal_filter(np.ones((3, 1)), np.array([0.5 + 0j]), zi, out)
+    >>> out[0, :, 0].real.tolist(), complex(zi[0, 0])
+    ([0.0, 1.0, 1.5], (1.75+0j))
+    """
+    L, m = u.shape
+    R = lam.shape[0]
+    for i in range(m):
+        for r in range(R):
+            z = zi[i, r]
+            lr = lam[r]
+            for k in range(L):
+                out[i, k, r] = z
+                z = lr * z + u[k, i]
+            zi[i, r] = z
+
+
+@njit(cache=True)
+def gram_blocks_direct(w: np.ndarray, L: int) -> np.ndarray:
+    """``K[a, i, j, δ] = Σ_{t<M} w[t+a, i] w[t+a+δ, j]`` for a + δ < L (M = N − L + 1).
+
+    The block-Hankel Gram matrix's upper block triangle by direct sums (the first block row)
+    and the recursion ``K[a] = K[a−1] + w[M+a−1] w[M+a−1+δ]ᵀ − w[a−1] w[a−1+δ]ᵀ`` down each
+    block diagonal: for short records, where it costs less than the FFT correlations of
+    :func:`ipmc.identify.subspace._gram_blocks` (which it matches to rounding).
+
+    Examples
+    --------
+    >>> w = np.arange(12.0).reshape(6, 2)
+    >>> K = gram_blocks_direct(w, 2)  # M = 5
+    >>> float(K[0, 0, 1, 1]), float(sum(w[t, 0] * w[t + 1, 1] for t in range(5)))
+    (180.0, 180.0)
+    """
+    N, d = w.shape
+    M = N - L + 1
+    K = np.zeros((L, d, d, L))
+    for dl in range(L):
+        for i in range(d):
+            for j in range(d):
+                acc = 0.0
+                for t in range(M):
+                    acc += w[t, i] * w[t + dl, j]
+                K[0, i, j, dl] = acc
+    for a in range(1, L):
+        for i in range(d):
+            for j in range(d):
+                for dl in range(L - a):
+                    K[a, i, j, dl] = (
+                        K[a - 1, i, j, dl]
+                        + w[M + a - 1, i] * w[M + a - 1 + dl, j]
+                        - w[a - 1, i] * w[a - 1 + dl, j]
+                    )
+    return K
