@@ -73,10 +73,17 @@ def gram_blocks_direct(w: np.ndarray, L: int) -> np.ndarray:
     for dl in range(L):
         for i in range(d):
             for j in range(d):
-                acc = 0.0
-                for t in range(M):
-                    acc += w[t, i] * w[t + dl, j]
-                K[0, i, j, dl] = acc
+                # four partial sums (independent chains the CPU overlaps), then the rest
+                a0 = a1 = a2 = a3 = 0.0
+                M4 = M - M % 4
+                for t in range(0, M4, 4):
+                    a0 += w[t, i] * w[t + dl, j]
+                    a1 += w[t + 1, i] * w[t + 1 + dl, j]
+                    a2 += w[t + 2, i] * w[t + 2 + dl, j]
+                    a3 += w[t + 3, i] * w[t + 3 + dl, j]
+                for t in range(M4, M):
+                    a0 += w[t, i] * w[t + dl, j]
+                K[0, i, j, dl] = (a0 + a1) + (a2 + a3)
     for a in range(1, L):
         for i in range(d):
             for j in range(d):

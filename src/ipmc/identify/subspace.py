@@ -530,7 +530,9 @@ def _projection(
     mu, past = s * m, s * (m + p)
     L42 = Lfac[mu + past :, mu : mu + past]
     if weighting == "moesp":
-        Umat, sv, _ = np.linalg.svd(L42, full_matrices=False)
+        Umat, sv, _, info = lapack.dgesdd(L42, full_matrices=0)
+        if info != 0:  # LAPACK's divide and conquer did not converge: numpy's error path
+            Umat, sv, _ = np.linalg.svd(L42, full_matrices=False)
         return Umat, sv, None
     if weighting == "cva":
         M = Lfac[mu + past :, mu:]
@@ -552,11 +554,26 @@ def _ac(
     if W is not None:
         Gam = W @ Gam
     C = Gam[:p]
-    A, *_ = np.linalg.lstsq(Gam[:-p], Gam[p:], rcond=None)
+    A = _lstsq(Gam[:-p], Gam[p:])
     reflected = 0
     if enforce:
         A, reflected = _stabilize(A)
     return A, C, reflected
+
+
+def _lstsq(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Least squares ``X⁻¹Y`` by LAPACK's QR solver (``dgels``) when X has full column rank.
+
+    Falls back to ``numpy.linalg.lstsq`` (minimum norm, SVD) when ``dgels`` reports a singular
+    factor or X is not a tall matrix; otherwise the same solution to rounding, at a fraction
+    of the wrapper's cost on the small shift equation.
+    """
+    r, c = X.shape
+    if r >= c > 0:
+        _, x, info = lapack.dgels(X, Y)
+        if info == 0 and np.all(np.isfinite(x[:c])):
+            return x[:c]
+    return np.linalg.lstsq(X, Y, rcond=None)[0]
 
 
 def _score(y: np.ndarray, yhat: np.ndarray) -> float:
