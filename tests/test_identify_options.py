@@ -142,6 +142,8 @@ def test_auto_horizons_rules():
     assert auto_horizons(18 * 256 - 2, 1, 1, None) == [16, 32, 64, 128, 255]
     assert auto_horizons(300, 2, 2, None) == [8]  # (301) // 34 = 8
     assert auto_horizons(2000, 1, 1, 40) == [64, 111]  # s ≥ order // p + 2 = 42
+    assert auto_horizons(2000, 1, 1, 14) == [16, 32, 64, 111]  # 16 ≥ 14 // 1 + 2
+    assert auto_horizons(2000, 1, 1, 15) == [32, 64, 111]  # 16 < 17
     assert auto_horizons(2000, 1, 2, 40) == [32, 64, 76]  # p = 2: s ≥ 22; 2001 // 26 = 76
     with pytest.raises(DataError, match="too few"):
         auto_horizons(30, 1, 1, None)
