@@ -133,3 +133,11 @@ def test_load_table_several_columns_time_by_index_and_errors(tmp_path):
     ok = tmp_path / "ok.csv"
     ok.write_text("time_s,u,y\n0,1,2\n0.25,3,4\n0.5,5,6\n")
     assert _load_table(ok, input="u", output="y").dt == pytest.approx(0.25)
+
+
+def test_load_table_accepts_a_str_path_and_strips_header_names(tmp_path):
+    p = tmp_path / "sp.csv"
+    p.write_text("t , volts ,disp\n0,1,2\n1,3,4\n2,5,6\n")
+    r = _load_table(str(p), input="volts", output="disp", time="t")
+    assert r.input_names == ("volts",) and r.output_names == ("disp",)
+    np.testing.assert_array_equal(r.y[:, 0], [2.0, 4.0, 6.0])

@@ -161,3 +161,40 @@ def test_holdout_option_and_short_record_fallback():
     us, ys = u[:150], y[:150]
     short = n4sid(us, ys, 1.0, horizon=20, enforce_stability=False)
     assert "the estimation data (the record is too short to hold out" in short.order_reason
+
+
+def test_fixed_horizon_boundaries_and_iodata():
+    from ipmc.identify import IOData
+
+    u, y = _second_order(n=400)
+    # horizon 2 is allowed (order ≤ (s − 1)·p = 1); order s − 1 is the largest allowed
+    assert n4sid(u, y, 1.0, order=1, horizon=2, enforce_stability=False).horizon == 2
+    assert n4sid(u, y, 1.0, order=2, horizon=3, enforce_stability=False).order == 2
+    with pytest.raises(ParameterError, match="order = 3 is too large for horizon = 3"):
+        n4sid(u, y, 1.0, order=3, horizon=3)
+    # horizon s needs N ≥ 2s(m+p) + 2s − 1 samples: 29 for s = 5 (SISO)
+    assert n4sid(u[:29], y[:29], 1.0, order=1, horizon=5, enforce_stability=False).horizon == 5
+    with pytest.raises(DataError, match="horizon = 5 needs at least 29 samples"):
+        n4sid(u[:28], y[:28], 1.0, order=1, horizon=5)
+    rec = IOData.from_arrays(u=u, y=y, dt=0.5)
+    a = n4sid(rec, order=2, horizon=6, enforce_stability=False)
+    b = n4sid(u, y, 0.5, order=2, horizon=6, enforce_stability=False)
+    np.testing.assert_array_equal(a.matrices[0], b.matrices[0])
+    assert a.dt == 0.5
+    with pytest.raises(ParameterError, match="do not pass y or dt"):
+        n4sid(rec, y, order=2, horizon=6)
+
+
+def test_held_out_scores_equal_a_refit_on_the_head():
+    # With one horizon the candidates' scores are, by definition, the free-run simulation
+    # of a model fitted on the first n_fit samples (from its estimated initial state),
+    # scored on the tail: recomputed here by separate fixed-order fits.
+    u, y = _second_order(n=900)
+    y = y + 0.05 * np.std(y) * np.random.default_rng(4).standard_normal(y.size)
+    res = n4sid(u, y, 1.0, horizon=6, enforce_stability=False)
+    n_fit = 600
+    for s, n, sc in res.candidates[:4]:
+        head = n4sid(u[:n_fit], y[:n_fit], 1.0, order=n, horizon=s, enforce_stability=False)
+        ysim = head.simulate(u, x0=head.x0)[:, 0]
+        ref = np.mean((y[n_fit:] - ysim[n_fit:]) ** 2) / np.var(y[n_fit:])
+        assert sc == pytest.approx(ref, rel=1e-6), (s, n)
