@@ -198,3 +198,28 @@ def test_held_out_scores_equal_a_refit_on_the_head():
         ysim = head.simulate(u, x0=head.x0)[:, 0]
         ref = np.mean((y[n_fit:] - ysim[n_fit:]) ** 2) / np.var(y[n_fit:])
         assert sc == pytest.approx(ref, rel=1e-6), (s, n)
+
+
+def test_subspace_result_model_argument_is_deprecated_but_still_builds_the_same_model():
+    # one release of the old constructor: SubspaceResult(model=StateSpace) warns and simulates
+    # as the result n4sid built (second method: the result's own simulate)
+    import control
+
+    from ipmc.identify import SubspaceResult, n4sid
+
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(400)
+    y = np.r_[0.0, 0.5 * u[:-1]]
+    r = n4sid(u, y, dt=0.1, order=1, horizon=5)
+    with pytest.warns(DeprecationWarning, match="matrices=\\(A, B, C, D\\) and dt"):
+        old = SubspaceResult(
+            model=control.ss(*r.matrices, 0.1),
+            x0=r.x0,
+            singular_values=r.singular_values,
+            order=1,
+            horizon=5,
+            weighting="moesp",
+            fit_percent=r.fit_percent,
+        )
+    assert old.dt == 0.1
+    np.testing.assert_allclose(old.simulate(u), r.simulate(u), rtol=1e-12, atol=1e-15)

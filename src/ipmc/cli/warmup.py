@@ -4,8 +4,9 @@ numba compiles a kernel the first time it runs and caches the machine code
 (``cache=True``; where, see :mod:`ipmc._numba_cache`). A fresh install therefore pays the
 compilation on its first real command. :func:`warmup` runs tiny simulations through the
 *public* API of every numba user — the walker (passive, clocked and state-switched drives,
-both couplings, the stride map) and the swimmer (strip theory, Stokes RFT, the prescribed
-stroke) — so it keeps covering every kernel whatever their internals become.
+both couplings, the stride map), the swimmer (strip theory, Stokes RFT, the prescribed
+stroke) and the identification (``n4sid``'s compiled Gram sums and modal regressor) — so it
+keeps covering every kernel whatever their internals become.
 """
 
 from __future__ import annotations
@@ -107,6 +108,20 @@ def _swimmer_tasks() -> list[tuple[str, Callable[[], object]]]:
     ]
 
 
+def _identify_tasks() -> list[tuple[str, Callable[[], object]]]:
+    def subspace() -> None:
+        # a short SISO record reaches n4sid's compiled Gram sums and modal regressor
+        import numpy as np
+
+        from ipmc.identify import n4sid
+
+        u = np.random.default_rng(0).standard_normal(300)
+        y = np.r_[0.0, 0.5 * u[:-1]]
+        n4sid(u, y, dt=0.1, order=1, horizon=5)
+
+    return [("identify_n4sid", subspace)]
+
+
 def warmup(progress: Callable[[str, int, int], None] | None = None) -> WarmupResult:
     """Compile (or load from the cache) every numba kernel of ipmc.
 
@@ -128,7 +143,7 @@ def warmup(progress: Callable[[str, int, int], None] | None = None) -> WarmupRes
     """
     import os
 
-    tasks = _walker_tasks() + _swimmer_tasks()
+    tasks = _walker_tasks() + _swimmer_tasks() + _identify_tasks()
     seconds: dict[str, float] = {}
     failed: dict[str, str] = {}
     for i, (name, task) in enumerate(tasks):
