@@ -22,7 +22,7 @@ TRUE = IonModel.from_parameters(
 
 
 @pytest.mark.parametrize("ext", ["toml", "json"])
-@pytest.mark.parametrize("which", ["Na", "Cs", "TEA", "mix", "tf", "true"])
+@pytest.mark.parametrize("which", ["Na", "Cs", "TEA", "mix", "tf", "true", "tau0"])
 def test_ion_file_round_trip_is_exact(which, ext, tmp_path):
     import control
 
@@ -32,11 +32,16 @@ def test_ion_file_round_trip_is_exact(which, ext, tmp_path):
             "mine", control.tf([-1e-3, -2e-2], [1.0, 3.0, 5.0]), label="my film"
         ),
         "true": TRUE,
+        # a reference time constant other than the default: the file must carry it
+        "tau0": IonModel.from_parameters(
+            "own_tau", time_scale=1.2, gain=1.0, decay_free_fraction=0.0, tau0=0.37
+        ),
     }
     m = models.get(which) or get_ion(which)
     p = m.to_file(tmp_path / f"m.{ext}")
     back = load_ion(p)
     assert back == m
+    assert back.tau0 == m.tau0
     assert get_ion(str(p)) == m  # a path wherever a name is accepted
     assert mix({str(p): 0.5, "Na": 0.5}).composition[0][0] == m.name
 
