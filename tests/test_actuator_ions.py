@@ -334,3 +334,39 @@ def test_fractions_given_as_text_are_refused_in_one_line():
     # issue 14: mix({"Na": "0.5", ...}) raised a raw TypeError
     with pytest.raises(ParameterError, match=r"fractions\['Na'\] must be a number.*'0.5'"):
         mix({"Na": "0.5", "Cs": "0.5"})
+
+
+# -- mutation survivors of ions.py (seed 0, n 40): each pins one documented behaviour ------------
+
+
+def test_time_stretch_of_two_is_a_stretch_not_the_sodium_shortcut():
+    # design.md §3: P1_X(s) = P1_Na(a s) for g = 1, β = 0; a = 2 exactly must not fall into
+    # the a = 1 shortcut that returns Eq. (8.1) itself
+    na = get_ion("Na")
+    x = IonModel.from_parameters("x2", time_scale=2.0, gain=1.0, decay_free_fraction=0.0)
+    s = 1j * np.array([0.3, 1.0, 5.0])
+
+    def p1(m, s):
+        return np.polyval(m.p1_num, s) / np.polyval(m.p1_den, s)
+
+    np.testing.assert_allclose(p1(x, s), p1(na, 2.0 * s), rtol=1e-9)
+    assert np.max(np.abs(p1(x, s) - p1(na, s))) > 1e-5
+
+
+def test_from_physics_refuses_anything_but_film_physics():
+    with pytest.raises(ParameterError, match="from_physics needs a FilmPhysics, got str"):
+        IonModel.from_physics("Na")
+
+
+def test_transfer_functions_with_an_unspecified_timebase_are_refused():
+    # dt = None is "unspecified", not continuous time: refused like a discrete system
+    tf = control.tf([-1e-3], [1.0, 3.0], None)
+    with pytest.raises(ParameterError, match="continuous-time SISO"):
+        IonModel.from_transfer_functions("u", tf)
+
+
+def test_a_path_object_is_accepted_wherever_a_name_is(tmp_path):
+    import pathlib
+
+    p = get_ion("Cs").to_file(tmp_path / "cs.toml")
+    assert get_ion(pathlib.Path(p)) == get_ion(str(p)) == get_ion("Cs")
