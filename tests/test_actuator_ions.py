@@ -370,3 +370,15 @@ def test_a_path_object_is_accepted_wherever_a_name_is(tmp_path):
 
     p = get_ion("Cs").to_file(tmp_path / "cs.toml")
     assert get_ion(pathlib.Path(p)) == get_ion(str(p)) == get_ion("Cs")
+
+
+def test_transfer_function_coefficients_are_normalised_to_a_monic_denominator():
+    # the same system written with a leading coefficient 2: the same (monic) coefficients
+    a = IonModel.from_transfer_functions(
+        "a", control.tf([-1e-3], [1.0, 3.0]), control.tf([-2e-3, 0.0], [1.0, 4.0])
+    )
+    b = IonModel.from_transfer_functions(
+        "b", control.tf([-2e-3], [2.0, 6.0]), control.tf([-6e-3, 0.0], [3.0, 12.0])
+    )
+    assert (a.p1_num, a.p1_den, a.p2_num, a.p2_den) == (b.p1_num, b.p1_den, b.p2_num, b.p2_den)
+    assert a.p1_den[0] == 1.0 and a.p1_num == (-1e-3,)
