@@ -453,3 +453,64 @@ def test_graded_mesh_spans_the_film_and_resolves_the_bulk_resistance(coarse):
     f_hz = np.array([1e3, 1e5])
     y, _ = coarse.frequency_response(f_hz)
     assert np.max(np.abs(y / polymer_admittance_area(NA, 2j * np.pi * f_hz) - 1)) < 1e-3
+
+
+# -- calibrate.py (fast references for its mutation runs) ---------------------------------------
+
+
+def test_reference_targets_are_eq_8_1_and_the_na_circuit_admittance():
+    # the Na⁺ film admittance by circuit laws (ions.toml: v → R_s → [C1 ∥ (R2 + C2) ∥ R_leak])
+    import tomllib
+    from importlib import resources
+
+    from ipmc.actuator.physics.calibrate import reference_targets
+
+    data = tomllib.loads(
+        resources.files("ipmc.actuator").joinpath("data/ions.toml").read_text("utf-8")
+    )
+    c = {k: v["value"] for k, v in data["circuit"].items()}
+    tg = reference_targets()
+    s = 1j * np.array([0.1, 1.0, 10.0, 100.0])
+    z_par = 1.0 / (s * c["C1"] + 1.0 / (c["R2"] + 1.0 / (s * c["C2"])) + 1.0 / c["R_leak"])
+    y_ref = 1.0 / (c["R_s"] + z_par)
+    num, den = tg["Y_film"]
+    np.testing.assert_allclose(np.polyval(num, s) / np.polyval(den, s), y_ref, rtol=1e-12)
+    ref = data["reference"]
+    assert tg["P1"] == (tuple(ref["P1_num"]["value"]), tuple(ref["P1_den"]["value"]))
+    assert tg["P2"] == (tuple(ref["P2_num"]["value"]), tuple(ref["P2_den"]["value"]))
+
+
+def test_calibration_reports_the_errors_of_the_parameters_it_returns():
+    # one evaluation from the shipped Na⁺ parameters: the returned film is the start (within the
+    # 1e-9 log clip of the bounds) and its error figures equal ones recomputed here from the
+    # Chen–Tan P1 and admittance against Eq. (8.1) and the Na⁺ circuit
+    from ipmc.actuator.physics.calibrate import CALIBRATED, calibrate_film, reference_targets
+    from ipmc.actuator.physics.chen_tan import film_admittance, talbot_step, unit_p1
+
+    cal = calibrate_film(NA, max_nfev=1)
+    for k in CALIBRATED:
+        assert cal.fitted[k] == pytest.approx(getattr(NA, k), rel=1e-8), k
+        assert getattr(cal.params, k) == cal.fitted[k]
+    t = np.unique(np.concatenate([np.geomspace(0.02, 1.0, 30), np.linspace(1.0, 10.0, 30)]))
+    tg = reference_targets()
+
+    def tf(nd):
+        return lambda s: np.polyval(nd[0], s) / np.polyval(nd[1], s)
+
+    p1_ref, i_ref = talbot_step(tf(tg["P1"]), t), talbot_step(tf(tg["Y_film"]), t)
+    e1 = (talbot_step(lambda s: unit_p1(cal.params, s), t) - p1_ref) / np.max(np.abs(p1_ref))
+    e2 = (talbot_step(lambda s: film_admittance(cal.params, s), t) - i_ref) / np.max(np.abs(i_ref))
+    assert cal.p1_step_rms_rel == pytest.approx(np.sqrt(np.mean(e1**2)), rel=1e-9)
+    assert cal.p1_step_max_rel == pytest.approx(np.max(np.abs(e1)), rel=1e-9)
+    assert cal.current_step_rms_rel == pytest.approx(np.sqrt(np.mean(e2**2)), rel=1e-9)
+    assert cal.current_step_max_rel == pytest.approx(np.max(np.abs(e2)), rel=1e-9)
+    assert 0.0 < cal.p1_step_rms_rel < 0.06  # the shipped film is the calibrated one
+    summ = cal.summary()
+    assert isinstance(summ["nfev"], int) and summ["nfev"] >= 1
+    assert set(summ) == set(CALIBRATED) | {
+        "p1_step_rms_rel",
+        "p1_step_max_rel",
+        "current_step_rms_rel",
+        "current_step_max_rel",
+        "nfev",
+    }
