@@ -514,3 +514,28 @@ def test_calibration_reports_the_errors_of_the_parameters_it_returns():
         "current_step_max_rel",
         "nfev",
     }
+
+
+# the calibration's search range, as docs/physics.md ("Calibration (Na⁺)") documents it
+DOCUMENTED_RANGE = {
+    "permittivity_f_m": (1e-8, 1e-3),
+    "coupling_v": (1e-4, 1e3),
+    "sheet_resistance_ohm": (1e-2, 1e3),
+    "through_resistance_ohm_m2": (1e-4, 10.0),
+    "contact_resistance_ohm": (0.1, 200.0),
+    "water_relaxation_time_s": (0.01, 100.0),
+    "water_relaxation_fraction": (1e-6, 1.0),
+}
+
+
+@pytest.mark.parametrize("side", ["below", "above"])
+def test_calibration_moves_a_start_outside_the_documented_range_just_inside(side):
+    from ipmc.actuator.physics.calibrate import CALIBRATED, calibrate_film
+
+    j = 0 if side == "below" else 1
+    far = {k: DOCUMENTED_RANGE[k][j] * (0.1 if j == 0 else 10.0) for k in CALIBRATED}
+    if j == 1:
+        del far["water_relaxation_fraction"]  # a fraction above 1 is refused
+    cal = calibrate_film(NA.with_(**far), max_nfev=1)
+    for k in far:
+        assert cal.fitted[k] == pytest.approx(DOCUMENTED_RANGE[k][j], rel=1e-8), k
