@@ -63,6 +63,7 @@ def _edit_and_load(tmp_path, edit, ext="toml"):
     "edit, key, problem",
     [
         (lambda e, d: e.__setitem__("colour", "red"), "ion.film_true", "unknown key"),
+        (lambda e, d: d.__setitem__("colour", "red"), "(top level)", "unknown key(s) ['colour']"),
         (
             lambda e, d: e["P1_num"].__setitem__("value", [float("nan")]),
             "P1_num.value[0]",
