@@ -65,6 +65,11 @@ def _edit_and_load(tmp_path, edit, ext="toml"):
         (lambda e, d: e.__setitem__("colour", "red"), "ion.film_true", "unknown key"),
         (lambda e, d: d.__setitem__("colour", "red"), "(top level)", "unknown key(s) ['colour']"),
         (
+            lambda e, d: e["circuit"].__setitem__("L", {"value": 1e-3, "unit": "H"}),
+            "film_true.circuit",
+            "unknown key(s) ['L']",
+        ),
+        (
             lambda e, d: e["P1_num"].__setitem__("value", [float("nan")]),
             "P1_num.value[0]",
             "finite",
