@@ -43,6 +43,10 @@ def test_decimated_series_spans_the_walk_and_keeps_the_step_table():
     stride = np.diff(idx)
     q = stride.size // 4
     assert np.median(stride[:q]) == np.median(stride[-q:])
+    # exactly every k-th integrator step from the first, k a power of 2 (halving keeps rows
+    # 0, 2, 4, …; no row lost at a halving)
+    assert idx[0] == 0 and np.all(stride == stride[0])
+    assert stride[0] & (stride[0] - 1) == 0
     assert small.time[-1] >= full.time[-1] - 2 * np.median(np.diff(small.time))
     assert small.time[-1] > full.time[-1] - 0.05 * (full.time[-1] - full.time[0])
 
@@ -137,3 +141,21 @@ def test_clock_drive_switches_land_on_integrator_steps():
     nearest = np.abs(r.time[None, :] - edges[:, None]).min(axis=1)
     assert edges.size >= 4
     assert np.all(nearest < 1e-9), nearest
+
+
+def test_recorded_actuator_displacement_is_the_hip_pulley_times_the_inter_leg_angle():
+    # the coupling's kinematics (docs/walker.md): contraction y = r_h ψ, ψ = θ_A − θ_B the
+    # inter-leg angle of the physical legs (the record is in the stance/swing frame, σ = ±1)
+    from ipmc.actuator import LinearActuator
+    from ipmc.walker import SquareWave
+
+    p = WalkerParams.chapter()
+    r = simulate_walk(
+        p,
+        LinearActuator(n_parallel=4, n_series=3),
+        SquareWave(period=0.44, amplitude=2.5),
+        n_steps=2,
+    )
+    psi = (r.stance_angle - r.swing_angle) * r.stance_leg
+    np.testing.assert_allclose(r.actuator_displacement, p.r_hip * psi, rtol=1e-12, atol=1e-15)
+    assert np.ptp(r.actuator_displacement) > 0
