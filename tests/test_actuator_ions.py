@@ -382,3 +382,15 @@ def test_transfer_function_coefficients_are_normalised_to_a_monic_denominator():
     )
     assert (a.p1_num, a.p1_den, a.p2_num, a.p2_den) == (b.p1_num, b.p1_den, b.p2_num, b.p2_den)
     assert a.p1_den[0] == 1.0 and a.p1_num == (-1e-3,)
+
+
+def test_a_gain_of_two_scales_sodium_and_is_not_the_sodium_shortcut():
+    # design.md §3: P1_X = g·P1_Na for a = 1, β = 0; g = 2 exactly must not return Eq. (8.1)
+    na = get_ion("Na")
+    x = IonModel.from_parameters("g2", time_scale=1.0, gain=2.0, decay_free_fraction=0.0)
+    s = 1j * np.array([0.3, 1.0, 5.0])
+
+    def p1(m, s):
+        return np.polyval(m.p1_num, s) / np.polyval(m.p1_den, s)
+
+    np.testing.assert_allclose(p1(x, s), 2.0 * p1(na, s), rtol=1e-9)
