@@ -1506,6 +1506,52 @@ def _rows_through_sweep(
     return out
 
 
+def _evaluate_rows(
+    rows: _BasinRows,
+    axis_i: np.ndarray,
+    *,
+    executor: str | None,
+    workers: int | None,
+    scheduler: str | None,
+    store: str | None,
+) -> list:
+    """Every grid row of a basin: through the sweep engine when an executor, a store, a
+    scheduler or more than one worker is asked for, else one after another in this process."""
+    if executor is not None or store is not None or scheduler is not None or (workers or 0) > 1:
+        if executor is None and scheduler is None:
+            executor = "processes" if (workers or 0) > 1 else "serial"
+        return _rows_through_sweep(
+            rows, axis_i, executor=executor, workers=workers, scheduler=scheduler, store=store
+        )
+    return [rows.evaluate(float(di)) for di in axis_i]
+
+
+def _basin_result(
+    pmap: ReturnMap,
+    conv: np.ndarray,
+    fell: np.ndarray,
+    steps: np.ndarray,
+    axes: tuple[np.ndarray, np.ndarray],
+    hw: Sequence[float],
+    ij: tuple[int, int],
+    n: int,
+) -> Basin:
+    """The :class:`Basin` of a grid's tables (area in the slice's state units; ``n`` states)."""
+    frac = float(conv.mean())
+    names = tuple(getattr(pmap, "state_names", ())) or tuple(f"q{k + 1}" for k in range(n))
+    return Basin(
+        axis_i=axes[0],
+        axis_j=axes[1],
+        converged=conv,
+        fell=fell,
+        steps=steps,
+        area=frac * (2 * hw[0]) * (2 * hw[1]),
+        fraction=frac,
+        slice=ij,
+        state_names=names,
+    )
+
+
 def _slice_grid(
     qs: np.ndarray,
     slice: tuple[int, int],  # noqa: A002 - the public argument's name
@@ -1641,36 +1687,13 @@ def basin(
         fell = np.array([r[1] for r in res], dtype=bool).reshape(gi, gj)
         steps = np.array([r[2] if r[0] else -1 for r in res], dtype=int).reshape(gi, gj)
     else:
-        sweep = (
-            executor is not None
-            or store is not None
-            or scheduler is not None
-            or (workers is not None and workers > 1)
+        out = _evaluate_rows(
+            rows, ai, executor=executor, workers=workers, scheduler=scheduler, store=store
         )
-        if sweep:
-            if executor is None and scheduler is None:
-                executor = "processes" if workers is not None and workers > 1 else "serial"
-            out = _rows_through_sweep(
-                rows, ai, executor=executor, workers=workers, scheduler=scheduler, store=store
-            )
-        else:
-            out = [rows.evaluate(float(di)) for di in ai]
         conv = np.array([o[0] for o in out], dtype=bool).reshape(gi, gj)
         fell = np.array([o[1] for o in out], dtype=bool).reshape(gi, gj)
         steps = np.array([o[2] for o in out], dtype=int).reshape(gi, gj)
-    frac = float(conv.mean())
-    names = tuple(getattr(pmap, "state_names", ())) or tuple(f"q{k + 1}" for k in range(n))
-    return Basin(
-        axis_i=ai,
-        axis_j=aj,
-        converged=conv,
-        fell=fell,
-        steps=steps,
-        area=frac * (2 * hw[0]) * (2 * hw[1]),
-        fraction=frac,
-        slice=(i, j),
-        state_names=names,
-    )
+    return _basin_result(pmap, conv, fell, steps, (ai, aj), hw, (i, j), n)
 
 
 # --------------------------------------------------------------------------------------------
@@ -2330,27 +2353,10 @@ def controllable_basin(
     rows = _ControllableRows(
         pmap, tail, qs, (i, j), aj, n_steps, tol, comps, u_star=us, inputs=U, depth=depth
     )
-    if executor is not None or store is not None or scheduler is not None or (workers or 0) > 1:
-        if executor is None and scheduler is None:
-            executor = "processes" if (workers or 0) > 1 else "serial"
-        out = _rows_through_sweep(
-            rows, ai, executor=executor, workers=workers, scheduler=scheduler, store=store
-        )
-    else:
-        out = [rows.evaluate(float(di)) for di in ai]
+    out = _evaluate_rows(
+        rows, ai, executor=executor, workers=workers, scheduler=scheduler, store=store
+    )
     conv = np.array([o[0] for o in out], dtype=bool).reshape(gi, gj)
     fell = np.array([o[1] for o in out], dtype=bool).reshape(gi, gj) & ~conv
     steps = np.array([o[2] for o in out], dtype=int).reshape(gi, gj)
-    frac = float(conv.mean())
-    names = tuple(getattr(pmap, "state_names", ())) or tuple(f"q{k + 1}" for k in range(n))
-    return Basin(
-        axis_i=ai,
-        axis_j=aj,
-        converged=conv,
-        fell=fell,
-        steps=steps,
-        area=frac * (2 * hw[0]) * (2 * hw[1]),
-        fraction=frac,
-        slice=(i, j),
-        state_names=names,
-    )
+    return _basin_result(pmap, conv, fell, steps, (ai, aj), hw, (i, j), n)
