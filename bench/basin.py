@@ -27,11 +27,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import ROOT, export_tree
 
 from ipmc import poincare as pc
 from ipmc.walker.feedback import CHAPTER_COMPONENTS, chapter_experimental_map, design_feedback
-
-ROOT = Path(__file__).resolve().parents[1]
 
 # one stride from each of N starts near the experimental gait, per-point and (if the tree has
 # it) batched; prints {"per_point": [cpu_s, wall_s], "batch": [cpu_s, wall_s] | null} per stride
@@ -65,19 +64,6 @@ print(json.dumps(out))
 """
 
 
-def _export(rev: str, dest: Path) -> Path | None:
-    """``git archive REV src`` into ``dest``; the ``src`` folder, or None."""
-    try:
-        tar = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", rev, "src"], capture_output=True, check=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(dest)], input=tar, check=True)
-    except (OSError, subprocess.CalledProcessError) as exc:
-        print(f"baseline tree {rev!r} unavailable ({exc})")
-        return None
-    return dest / "src"
-
-
 def _strides(src: Path, n: int) -> dict:
     env = dict(os.environ, PYTHONPATH=str(src))
     proc = subprocess.run(
@@ -91,7 +77,7 @@ def _strides(src: Path, n: int) -> dict:
 def stride_bench(n: int, repeat: int, baseline_rev: str | None) -> None:
     """Per-stride cost: batch vs per-point, this tree vs ``baseline_rev`` (see the docstring)."""
     with tempfile.TemporaryDirectory(prefix="ipmc-basin-") as tmp:
-        old = _export(baseline_rev, Path(tmp)) if baseline_rev else None
+        old = export_tree(baseline_rev, Path(tmp)) if baseline_rev else None
         rows: dict[str, list[list[float]]] = {"batch": [], "per_point": [], "old_per_point": []}
         equal = True
         for _ in range(repeat):

@@ -27,7 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _timing import ROOT, export_tree
+
 BASELINE = [sys.executable, "-c", "import numpy, scipy.linalg"]
 HELP = [sys.executable, "-m", "ipmc", "--help"]
 WALK = [sys.executable, "-m", "ipmc", "walk", "--preset", "goswami", "--slope-deg", "3"]
@@ -51,19 +52,6 @@ def run(cmd: list[str], src: Path, cache: str | None = None) -> float:
 
 def stats(xs: list[float]) -> str:
     return f"median {statistics.median(xs):6.3f} s  (min {min(xs):.3f}, max {max(xs):.3f}, n={len(xs)})"
-
-
-def export_tree(rev: str, dest: Path) -> Path | None:
-    """``git archive REV src`` into ``dest``; returns the ``src`` folder or None."""
-    try:
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", rev, "src"], capture_output=True, check=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
-    except (OSError, subprocess.CalledProcessError) as exc:
-        print(f"baseline tree {rev!r} unavailable ({exc}); cold comparison skipped")
-        return None
-    return dest / "src"
 
 
 def cold_compile(src: Path, warm: dict[str, float], repeat: int) -> list[float]:

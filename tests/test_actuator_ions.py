@@ -339,6 +339,11 @@ def test_fractions_given_as_text_are_refused_in_one_line():
 # -- mutation survivors of ions.py (seed 0, n 40): each pins one documented behaviour ------------
 
 
+def _p1(m, s):
+    """P1 of an ion model at the Laplace points ``s``."""
+    return np.polyval(m.p1_num, s) / np.polyval(m.p1_den, s)
+
+
 def test_time_stretch_of_two_is_a_stretch_not_the_sodium_shortcut():
     # design.md §3: P1_X(s) = P1_Na(a s) for g = 1, β = 0; a = 2 exactly must not fall into
     # the a = 1 shortcut that returns Eq. (8.1) itself
@@ -346,11 +351,8 @@ def test_time_stretch_of_two_is_a_stretch_not_the_sodium_shortcut():
     x = IonModel.from_parameters("x2", time_scale=2.0, gain=1.0, decay_free_fraction=0.0)
     s = 1j * np.array([0.3, 1.0, 5.0])
 
-    def p1(m, s):
-        return np.polyval(m.p1_num, s) / np.polyval(m.p1_den, s)
-
-    np.testing.assert_allclose(p1(x, s), p1(na, 2.0 * s), rtol=1e-9)
-    assert np.max(np.abs(p1(x, s) - p1(na, s))) > 1e-5
+    np.testing.assert_allclose(_p1(x, s), _p1(na, 2.0 * s), rtol=1e-9)
+    assert np.max(np.abs(_p1(x, s) - _p1(na, s))) > 1e-5
 
 
 def test_from_physics_refuses_anything_but_film_physics():
@@ -390,7 +392,4 @@ def test_a_gain_of_two_scales_sodium_and_is_not_the_sodium_shortcut():
     x = IonModel.from_parameters("g2", time_scale=1.0, gain=2.0, decay_free_fraction=0.0)
     s = 1j * np.array([0.3, 1.0, 5.0])
 
-    def p1(m, s):
-        return np.polyval(m.p1_num, s) / np.polyval(m.p1_den, s)
-
-    np.testing.assert_allclose(p1(x, s), 2.0 * p1(na, s), rtol=1e-9)
+    np.testing.assert_allclose(_p1(x, s), 2.0 * _p1(na, s), rtol=1e-9)
