@@ -136,7 +136,9 @@ def interleaved(fa, fb, repeats: int) -> tuple[float, float, object, object]:
     """Median and minimum times of fa and fb called alternately (load hits both alike).
 
     Returns (median a, median b, result a, result b); the minima are printed by the caller
-    through ``interleaved.last_min``.
+    through ``interleaved.last_min``, and the ratios ``t_a/t_b`` of each adjacent pair (the
+    statistic least touched by a slow drift of the machine's load) through
+    ``interleaved.last_pairs``.
     """
     import time
 
@@ -152,6 +154,7 @@ def interleaved(fa, fb, repeats: int) -> tuple[float, float, object, object]:
         ta.append(t1 - t0)
         tb.append(t2 - t1)
     interleaved.last_min = (min(ta), min(tb))
+    interleaved.last_pairs = np.asarray(ta) / np.asarray(tb)
     return float(np.median(ta)), float(np.median(tb)), ra, rb
 
 
@@ -165,9 +168,10 @@ def bench_records(repeats: int) -> None:
         print(f"records: {SYSID} not found, skipped")
         return
     print("\nreal records (../shared/data/sysid), horizon 20, fit on the last third [%]")
+    print("ratio: median over the interleaved pairs of t ipmc / t SLICOT, [q25, q75] beside it")
     print(f"{'record':>12} {'N est':>6} {'m×p':>4} {'order':>5} {'ipmc':>8} {'SLICOT':>8} "
-          f"{'t ipmc':>9} {'t SLICOT':>9} {'ratio':>6} {'min ratio':>9}")  # fmt: skip
-    worst = 0.0
+          f"{'t ipmc':>9} {'t SLICOT':>9} {'ratio':>6} {'q25':>5} {'q75':>5}")  # fmt: skip
+    worst, totals = 0.0, {}
     for name in RECORDS:
         ue, ye, uv, yv = record_segments(name)
         for n in range(2, 9):
@@ -175,11 +179,17 @@ def bench_records(repeats: int) -> None:
                 partial(ipmc_mats, ue, ye, 20, n), partial(slicot_moesp, ue, ye, 20, n), repeats
             )
             fi, fs = compare_fit(*mi, uv, yv), compare_fit(*ms[:4], uv, yv)
-            worst = max(worst, ti / ts)
-            mn = interleaved.last_min[0] / interleaved.last_min[1]
+            q25, med, q75 = np.percentile(interleaved.last_pairs, [25, 50, 75])
+            worst = max(worst, med)
+            a, b = totals.get(name, (0.0, 0.0))
+            totals[name] = (a + ti, b + ts)
             print(f"{name:>12} {ue.shape[0]:6d} {ue.shape[1]}×{ye.shape[1]:<2d} {n:5d} {fi:8.2f} "
-                  f"{fs:8.2f} {ti * 1e3:8.2f}m {ts * 1e3:8.2f}m {ti / ts:6.2f} {mn:9.2f}")  # fmt: skip
-    print(f"worst time ratio ipmc/SLICOT on the records: {worst:.2f}")
+                  f"{fs:8.2f} {ti * 1e3:8.2f}m {ts * 1e3:8.2f}m {med:6.2f} {q25:5.2f} {q75:5.2f}")  # fmt: skip
+    print(
+        "per record, orders 2-8 together (sum of median times): ipmc/SLICOT "
+        + ", ".join(f"{k} {a / b:.2f}" for k, (a, b) in totals.items())
+    )
+    print(f"worst per-order time ratio ipmc/SLICOT on the records: {worst:.2f}")
 
 
 def synthetic_2in(N: int, seed: int = 0):

@@ -53,8 +53,10 @@ def modal(A: np.ndarray) -> tuple[np.ndarray, ...] | None:
     all modes.
     """
     lam, V = np.linalg.eig(A)
-    if A.shape[0] and np.linalg.cond(V) > COND_MAX:
-        return None
+    if A.shape[0]:
+        sv = np.linalg.svd(V, compute_uv=False)  # 2-norm condition sv[0]/sv[-1], undivided
+        if sv[0] > COND_MAX * sv[-1]:
+            return None
     Vi = np.linalg.inv(V)
     real = lam.imag == 0
     upper = lam.imag > 0

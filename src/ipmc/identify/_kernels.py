@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["gram_blocks_direct", "modal_filter"]
+__all__ = ["gather_lower", "gram_blocks_direct", "modal_filter"]
 
 
 @njit(cache=True)
@@ -51,13 +51,33 @@ def modal_filter(u: np.ndarray, lam: np.ndarray, zi: np.ndarray, out: np.ndarray
             zi[i, r] = z
 
 
+@njit(cache=True, fastmath=True)
+def _lagged_products(x: np.ndarray, M: int, L: int, K0: np.ndarray) -> None:
+    """``K0[i, j, δ] = Σ_{t<M} x[i, t] x[j, t+δ]`` for δ < L (x channel-major, contiguous).
+
+    ``fastmath`` lets LLVM vectorise the sums over t (it reorders the additions, a rounding
+    difference, never a different quantity); the inputs are finite (checked by the caller).
+    """
+    d = x.shape[0]
+    for i in range(d):
+        xi = x[i]
+        for j in range(d):
+            xj = x[j]
+            for dl in range(L):
+                acc = 0.0
+                for t in range(M):
+                    acc += xi[t] * xj[t + dl]
+                K0[i, j, dl] = acc
+
+
 @njit(cache=True)
 def gram_blocks_direct(w: np.ndarray, L: int) -> np.ndarray:
     """``K[a, i, j, δ] = Σ_{t<M} w[t+a, i] w[t+a+δ, j]`` for a + δ < L (M = N − L + 1).
 
-    The block-Hankel Gram matrix's upper block triangle by direct sums (the first block row)
-    and the recursion ``K[a] = K[a−1] + w[M+a−1] w[M+a−1+δ]ᵀ − w[a−1] w[a−1+δ]ᵀ`` down each
-    block diagonal: for short records, where it costs less than the FFT correlations of
+    The block-Hankel Gram matrix's upper block triangle by direct sums (the first block row,
+    over the channel-major copy of ``w`` so that the sums run over contiguous memory) and the
+    recursion ``K[a] = K[a−1] + w[M+a−1] w[M+a−1+δ]ᵀ − w[a−1] w[a−1+δ]ᵀ`` down each block
+    diagonal: for short records, where it costs less than the FFT correlations of
     :func:`ipmc.identify.subspace._gram_blocks` (which it matches to rounding).
 
     Examples
@@ -70,20 +90,7 @@ def gram_blocks_direct(w: np.ndarray, L: int) -> np.ndarray:
     N, d = w.shape
     M = N - L + 1
     K = np.zeros((L, d, d, L))
-    for dl in range(L):
-        for i in range(d):
-            for j in range(d):
-                # four partial sums (independent chains the CPU overlaps), then the rest
-                a0 = a1 = a2 = a3 = 0.0
-                M4 = M - M % 4
-                for t in range(0, M4, 4):
-                    a0 += w[t, i] * w[t + dl, j]
-                    a1 += w[t + 1, i] * w[t + 1 + dl, j]
-                    a2 += w[t + 2, i] * w[t + 2 + dl, j]
-                    a3 += w[t + 3, i] * w[t + 3 + dl, j]
-                for t in range(M4, M):
-                    a0 += w[t, i] * w[t + dl, j]
-                K[0, i, j, dl] = (a0 + a1) + (a2 + a3)
+    _lagged_products(np.ascontiguousarray(w.T), M, L, K[0])
     for a in range(1, L):
         for i in range(d):
             for j in range(d):
@@ -94,3 +101,33 @@ def gram_blocks_direct(w: np.ndarray, L: int) -> np.ndarray:
                         - w[a - 1, i] * w[a - 1 + dl, j]
                     )
     return K
+
+
+@njit(cache=True)
+def gather_lower(K: np.ndarray, lag: np.ndarray, chan: np.ndarray) -> np.ndarray:
+    """Lower triangle of the Gram matrix of rows ``(lag[r], chan[r])`` from ``K``; upper zero.
+
+    ``G[r, c]`` for c ≤ r is ``K[a_r, i_r, i_c, a_c − a_r]`` if ``a_r ≤ a_c``, else
+    ``K[a_c, i_c, i_r, a_r − a_c]`` (the block upper triangle of :func:`gram_blocks_direct`):
+    the same entries as :func:`ipmc.identify.subspace._gather`, for LAPACK's lower Cholesky
+    (which reads nothing else).
+
+    Examples
+    --------
+    >>> K = np.arange(16.0).reshape(2, 1, 1, 8)[:, :, :, :2].copy()  # 2 lags, 1 channel
+    >>> gather_lower(K, np.array([0, 1]), np.array([0, 0])).tolist()
+    [[0.0, 0.0], [1.0, 8.0]]
+    """
+    n = lag.shape[0]
+    G = np.zeros((n, n))
+    for r in range(n):
+        a1 = lag[r]
+        c1 = chan[r]
+        for c in range(r + 1):
+            a2 = lag[c]
+            c2 = chan[c]
+            if a1 <= a2:
+                G[r, c] = K[a1, c1, c2, a2 - a1]
+            else:
+                G[r, c] = K[a2, c2, c1, a1 - a2]
+    return G

@@ -70,7 +70,7 @@ def free_response(
 
 def _free_from_powers(P: np.ndarray, CVw: np.ndarray, Vis: np.ndarray) -> np.ndarray:
     """``O[q, k, l] = Re Σ_r CVw[q, r] P[k, r] Vis[r, l]``: the free response, shape (p, K, n)."""
-    return np.stack([np.real((P * CVw[q][None, :]) @ Vis) for q in range(CVw.shape[0])])
+    return np.real((P[None, :, :] * CVw[:, None, :]) @ Vis)
 
 
 def _powers(lam: np.ndarray, n_samples: int) -> np.ndarray:
@@ -132,9 +132,9 @@ def _regressor_blocks(A, C, u, feedthrough, with_x0, chunk, md=False):
     lam, V, Vi, sel, w = md
     ls = lam[sel]
     CVw = (C @ V)[:, sel] * w[None, :]
-    # G[q][i] (nsel, n): column l of output q's B-block = Re(F_i @ G[q]) with F_i the modal
-    # filter of input i.
-    G = [CVw[q][:, None] * Vi[sel] for q in range(p)]
+    # G[:, q·n + l]: column l of output q's B-block is Re(F_i @ G[:, q·n:(q+1)·n]), F_i the
+    # modal filter of input i (every input and output in one product below).
+    G = (CVw.T[:, :, None] * Vi[sel][:, None, :]).reshape(ls.size, p * n)
     zi = np.zeros((m, ls.size), dtype=complex)
     O = _free_from_powers(_powers(ls, N), CVw, Vi[sel]) if with_x0 else None
     K = O.shape[1] if with_x0 else 0
@@ -147,10 +147,8 @@ def _regressor_blocks(A, C, u, feedthrough, with_x0, chunk, md=False):
         blk = np.zeros((p, L, k))
         Fall = np.empty((m, L, ls.size), dtype=complex)
         modal_filter(np.ascontiguousarray(u[a:b]), ls, zi, Fall)
-        for i in range(m):
-            F = Fall[i]
-            for q in range(p):
-                blk[q, :, i * n : (i + 1) * n] = np.real(F @ G[q])
+        FG = np.real(Fall.reshape(m * L, ls.size) @ G).reshape(m, L, p, n)
+        blk[:, :, :k_b] = FG.transpose(2, 1, 0, 3).reshape(p, L, m * n)  # column i·n + l
         if feedthrough:
             for i in range(m):
                 for q in range(p):

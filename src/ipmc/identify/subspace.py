@@ -71,7 +71,7 @@ ORDER_SCORE_RTOL = 0.05  # smallest order within 5 % of the best held-out score
 ORDER_SCORE_ATOL = 1e-12  # normalised MSE below which every candidate counts as exact
 HORIZON_SCORE_RTOL = 0.01  # of horizons within 1 % of the best score, the longest
 HOLDOUT = 1.0 / 3.0
-DIRECT_GRAM_WORK = 250_000  # L·d²·M multiply-adds below which the Gram is summed directly
+DIRECT_GRAM_WORK = 50_000_000  # L·d²·M multiply-adds below which the Gram is summed directly
 DETRENDS = ("none", "mean", "linear")
 
 
@@ -392,7 +392,27 @@ def _gather(K: np.ndarray, s: int | None = None, m: int = 0, p: int = 0) -> np.n
     return K.ravel()[_gather_index(L, d, s, m, p)]
 
 
+@functools.lru_cache(maxsize=64)
+def _lag_chan(s: int, m: int, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lag and channel of each row of :func:`_perm` (int64, read-only)."""
+    r = _perm(s, m, p)
+    lag, chan = (r // (m + p)).astype(np.int64), (r % (m + p)).astype(np.int64)
+    lag.setflags(write=False)
+    chan.setflags(write=False)
+    return lag, chan
+
+
+def _gather_lower(K: np.ndarray, s: int, m: int, p: int) -> np.ndarray:
+    """The lower triangle of :func:`_gather`'s matrix at horizon ``s`` (upper zero), for
+    :func:`_cholesky`: half the entries, no index array."""
+    from ipmc.identify._kernels import gather_lower  # lazily: numba start-up
+
+    return gather_lower(K, *_lag_chan(s, m, p))
+
+
 def _cholesky(G: np.ndarray) -> tuple[np.ndarray, float]:
+    """Lower Cholesky factor of the Gram matrix ``G`` (only its lower triangle is read), with
+    the smallest diagonal jitter (× mean diagonal) that makes it positive definite."""
     scale = float(np.trace(G)) / G.shape[0]
     for jitter in (0.0, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9):
         Gj = G + (jitter * scale) * np.eye(G.shape[0]) if jitter else G
@@ -556,10 +576,13 @@ def _projection(
     mu, past = s * m, s * (m + p)
     L42 = Lfac[mu + past :, mu : mu + past]
     if weighting == "moesp":
-        Umat, sv, _, info = lapack.dgesdd(L42, full_matrices=0)
+        # The SVD of L42ᵀ (tall), whose right singular vectors are L42's left ones: LAPACK's
+        # divide and conquer is a little quicker on a tall matrix than on a wide one.
+        _, sv, Vt, info = lapack.dgesdd(L42.T, full_matrices=0)
         if info != 0:  # LAPACK's divide and conquer did not converge: numpy's error path
             Umat, sv, _ = np.linalg.svd(L42, full_matrices=False)
-        return Umat, sv, None
+            return Umat, sv, None
+        return Vt.T, sv, None
     if weighting == "cva":
         M = Lfac[mu + past :, mu:]
         Wc = sla.cholesky(M @ M.T, lower=True)
@@ -642,7 +665,7 @@ def _scan(
     N = us.shape[0]
     for s in horizons:
         try:
-            Lfac, _ = _cholesky(_gather(K, s, m, p))
+            Lfac, _ = _cholesky(_gather_lower(K, s, m, p))
             with np.errstate(all="ignore"):
                 Umat, sv, W = _projection(Lfac, s, m, p, weighting)
         except (IdentificationError, np.linalg.LinAlgError) as exc:
@@ -918,7 +941,7 @@ def n4sid(
     else:
         s_fin, n_fin = horizons[0], order
     # Final model on the whole record.
-    Lfac, jitter = _cholesky(_gather(_gram_blocks(w, 2 * s_fin), s_fin, m, p))
+    Lfac, jitter = _cholesky(_gather_lower(_gram_blocks(w, 2 * s_fin), s_fin, m, p))
     with np.errstate(all="ignore"):
         Umat, sv, W = _projection(Lfac, s_fin, m, p, weighting)
         if n_fin > (s_fin - 1) * p:
@@ -962,9 +985,8 @@ def n4sid(
         )
     yhat = yhat * sy
     # The NRMSE fit of metrics.fit_percent, without its checks (Y and ŷ are checked above).
-    fit = 100.0 * (
-        1.0 - np.linalg.norm(Y - yhat, axis=0) / np.linalg.norm(Y - Y.mean(axis=0), axis=0)
-    )
+    e, c = Y - yhat, Y - Y.mean(axis=0)
+    fit = 100.0 * (1.0 - np.sqrt(np.einsum("ij,ij->j", e, e) / np.einsum("ij,ij->j", c, c)))
     return SubspaceResult(
         matrices=(A, B / su, C * sy, D * sy / su),
         dt=dt,
@@ -987,7 +1009,7 @@ def n4sid(
 
 def _slowest(rows, s, n, us, ys, n_fit, m, p, weighting, w) -> float:
     """Angle [rad/sample] of the slowest mode of the order-n model at horizon s (head data)."""
-    Lfac, _ = _cholesky(_gather(_gram_blocks(w[:n_fit], 2 * s), s, m, p))
+    Lfac, _ = _cholesky(_gather_lower(_gram_blocks(w[:n_fit], 2 * s), s, m, p))
     with np.errstate(all="ignore"):
         Umat, sv, W = _projection(Lfac, s, m, p, weighting)
         A, _, _ = _ac(Umat, sv, W, n, p, False)
