@@ -118,6 +118,15 @@ N_ACC = 4  # accumulators: actuator work, damping loss, fluid work, electrical e
 
 
 @_njit
+def _copy(dst, src):
+    """``dst[:] = src`` element by element: numba compiles an array-to-slice assignment with
+    its shape-mismatch error message (string formatting), seconds of compile time for one
+    copy on every cold start."""
+    for k in range(src.size):
+        dst[k] = src[k]
+
+
+@_njit
 def _chol_solve(A, b, x, Lc):
     n = b.size
     for j in range(n):
@@ -351,14 +360,14 @@ def _integrate(y0, h, nsteps, stride, V1, Vm, V4, pk):
     ws = np.empty(_ws_size(pk.L.size))
     sp = (pk, qd, ws)
     _rhs(y, V1[0], pk, k1, qd, ws)
-    Y[0] = y
-    QD[0] = qd
+    _copy(Y[0], y)
+    _copy(QD[0], qd)
     o = 1
     for n in range(nsteps):
         if n > 0 and n % stride != 0:
             _rhs(y, V1[n], pk, k1, qd, ws)
         _rk4_step(y, k1, h, Vm[n], V4[n], sp, work, y_new)
-        y[:] = y_new
+        _copy(y, y_new)
         if (n + 1) % stride == 0:
             _rhs(y, V1[n + 1], pk, k1, qd, ws)
             ok = True
@@ -367,8 +376,8 @@ def _integrate(y0, h, nsteps, stride, V1, Vm, V4, pk):
                     ok = False
             if not ok:
                 return Y, QD, o
-            Y[o] = y
-            QD[o] = qd
+            _copy(Y[o], y)
+            _copy(QD[o], qd)
             o += 1
     return Y, QD, o
 
@@ -451,14 +460,14 @@ def _kin_integrate(y0, h, nsteps, stride, P1, Pm, P4, D1, Dm, D4, pack):
     y_new = np.empty(ny)
     k1 = np.empty(ny)
     work = np.empty((4, ny))
-    Y[0] = y
+    _copy(Y[0], y)
     o = 1
     for n in range(nsteps):
         _kin_stage(y, (P1[n], D1[n]), pack, k1)
         _kin_step(y, k1, h, (Pm[n], Dm[n]), (P4[n], D4[n]), pack, work, y_new)
-        y[:] = y_new
+        _copy(y, y_new)
         if (n + 1) % stride == 0:
-            Y[o] = y
+            _copy(Y[o], y)
             o += 1
     return Y
 
