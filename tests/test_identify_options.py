@@ -223,3 +223,48 @@ def test_subspace_result_model_argument_is_deprecated_but_still_builds_the_same_
         )
     assert old.dt == 0.1
     np.testing.assert_allclose(old.simulate(u), r.simulate(u), rtol=1e-12, atol=1e-15)
+
+
+def test_reasons_name_the_horizons_tried_and_the_gram_jitter():
+    u, y = _second_order(n=2000)
+    y = y + 1e-2 * np.std(y) * np.random.default_rng(5).standard_normal(y.size)
+    res = n4sid(u, y, 1.0, order=2, enforce_stability=False)
+    tried = sorted({s for s, _, _ in res.candidates})  # the horizons of the candidate table
+    assert f"among horizons {tried}" in res.horizon_reason
+    assert "jitter" not in res.horizon_reason  # noisy data: the Gram is positive definite
+    # Noise-free data of order 2: past and future outputs are exactly dependent, so the
+    # Gram matrix at horizon 6 is singular (numpy's Cholesky refuses it) and the jitter
+    # that made it factorable is stated.
+    u0, y0 = _second_order(n=400)
+    w = np.column_stack([u0 / np.sqrt(np.mean(u0**2)), y0 / np.sqrt(np.mean(y0**2))])
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.cholesky(S.block_gram(w, 12))
+    exact = n4sid(u0, y0, 1.0, order=2, horizon=6, enforce_stability=False)
+    assert exact.horizon_reason == (
+        "horizon 6 given; Gram jitter 1e-13 × mean diagonal (near-noise-free data)"
+    )
+
+
+def test_every_candidate_failing_on_the_head_is_scored_on_the_whole_record(monkeypatch):
+    # The documented fallback: when no candidate survives the fit on the first part, every
+    # candidate is fitted and scored on the whole record (and the reason says so). Forced
+    # here by a B/x0 fit that fails on any record shorter than the whole one.
+    u, y = _second_order(n=1200)
+    y = y + 1e-2 * np.std(y) * np.random.default_rng(6).standard_normal(y.size)
+    real_fit = S._sim.fit_bdx0
+
+    def fails_on_the_head(A, C, us, ys, feedthrough):
+        if us.shape[0] < u.size:
+            raise np.linalg.LinAlgError("forced")
+        return real_fit(A, C, us, ys, feedthrough)
+
+    monkeypatch.setattr(S._sim, "fit_bdx0", fails_on_the_head)
+    res = n4sid(u, y, 1.0, horizon=10, enforce_stability=False)
+    assert "the estimation data (no candidate survived the fit on the first part)" in (
+        res.order_reason
+    )
+    # the scores are then in-sample: the order-2 score is that of the whole-record fit
+    ref = n4sid(u, y, 1.0, order=2, horizon=10, enforce_stability=False)
+    yhat = ref.simulate(u, x0=ref.x0)[:, 0]
+    sc2 = next(sc for s, n, sc in res.candidates if n == 2)
+    assert sc2 == pytest.approx(np.mean((y - yhat) ** 2) / np.var(y), rel=1e-6)

@@ -492,6 +492,11 @@ def choose_order(sv: np.ndarray, max_order: int, n_candidates: int = 1) -> tuple
     return orders, why
 
 
+def _max_horizon(n_samples: int, d: int) -> int:
+    """Largest horizon s with ``N − 2s + 1 ≥ 4·2s·d`` Hankel columns (d = m + p channels)."""
+    return int((n_samples + 1) // (2 + 8 * d))
+
+
 def auto_horizons(n_samples: int, n_inputs: int, n_outputs: int, order: int | None) -> list[int]:
     """Horizons tried by ``horizon="auto"``: 16, 32, 64, 128, 256, within what N allows.
 
@@ -531,7 +536,7 @@ def auto_horizons(n_samples: int, n_inputs: int, n_outputs: int, order: int | No
     [16, 32, 64, 111]
     """
     d = n_inputs + n_outputs
-    s_max = int((n_samples + 1) // (2 + 8 * d))
+    s_max = _max_horizon(n_samples, d)
     lo = 2 if order is None else order // n_outputs + 2
     out = [s for s in (16, 32, 64, 128, 256) if lo <= s <= s_max]
     if s_max >= lo and (not out or out[-1] < min(s_max, 256)) and s_max < 256:
@@ -841,9 +846,7 @@ def n4sid(
         order = check_int("order", order, 1)
     d = m + p
     if horizon == "auto":
-        horizons = auto_horizons(N, m, p, order)
-        if order is not None:
-            horizons = [s for s in horizons if order <= (s - 1) * p] or horizons
+        horizons = auto_horizons(N, m, p, order)  # each fits the order: (s − 1)·p ≥ order
     elif isinstance(horizon, str):
         raise ParameterError(f"horizon must be a positive integer or 'auto', got {horizon!r}")
     else:
@@ -911,7 +914,7 @@ def n4sid(
         if horizon == "auto":
             # Grid extension: if the best horizon is the largest tried and spans less than
             # EXTEND_SPAN_RAD of the slowest identified mode, try longer horizons (≤ 512).
-            s_cap = min(MAX_AUTO_HORIZON, int((n_fit + 1) // (2 + 8 * d)))
+            s_cap = min(MAX_AUTO_HORIZON, _max_horizon(n_fit, d))
             if s_best == max(fit_h):
                 lam = _slowest(rows, s_best, n_best, us, ys, n_fit, m, p, weighting, w)
                 if s_best * lam < EXTEND_SPAN_RAD:
@@ -943,12 +946,7 @@ def n4sid(
     # Final model on the whole record.
     Lfac, jitter = _cholesky(_gather_lower(_gram_blocks(w, 2 * s_fin), s_fin, m, p))
     with np.errstate(all="ignore"):
-        Umat, sv, W = _projection(Lfac, s_fin, m, p, weighting)
-        if n_fin > (s_fin - 1) * p:
-            raise ParameterError(
-                f"order = {n_fin} is too large for horizon = {s_fin} with {p} output(s); need "
-                f"order ≤ (horizon − 1)·outputs = {(s_fin - 1) * p} (raise the horizon)"
-            )
+        Umat, sv, W = _projection(Lfac, s_fin, m, p, weighting)  # n_fin ≤ (s_fin − 1)·p
         A, C, reflected = _ac(Umat, sv, W, n_fin, p, enforce_stability)
         if continuous and _negative_real(A):
             raise IdentificationError(
