@@ -131,6 +131,11 @@ def main() -> None:
     )
     ap.add_argument("--baseline-rev", default="a90c182", help="tree the issue was measured on")
     ap.add_argument("--skip-basin", action="store_true", help="run the per-stride part only")
+    ap.add_argument(
+        "--skip-per-point",
+        action="store_true",
+        help="do not time the serial per-point path of the basin (the slowest part)",
+    )
     a = ap.parse_args()
     if a.strides > 0:
         stride_bench(a.strides, a.repeat, a.baseline_rev)
@@ -161,7 +166,7 @@ def main() -> None:
         ts.append(t1 - t0)
         tp.append(t2 - t1)
         ratios.append((t2 - t1) / (t1 - t0))
-        if hasattr(d.stride_map, "step_many"):
+        if hasattr(d.stride_map, "step_many") and not a.skip_per_point:
             t3 = time.perf_counter()
             bpp = pc.basin(_PerPoint(d.stride_map), d.open_loop, (0, 1), g, **kw)
             tpp.append(time.perf_counter() - t3)
