@@ -122,6 +122,12 @@ def test_choose_applies_both_tolerances():
     assert S._choose([(16, 4, 0.2), (32, 4, 0.5)], order_given=True) == (16, 4)
     # exact candidates (scores below 1e-12) all count as best: the smallest order wins
     assert S._choose([(8, 1, 0.5), (8, 2, 1e-14), (8, 3, 0.0)], order_given=False) == (8, 2)
+    # "within 1 %" includes its bound: a score exactly at (1 + 0.01)·best + 1e-12 qualifies
+    edge = (1.0 + 0.01) * 0.1 + 1e-12
+    assert S._choose([(16, 2, 0.1), (32, 2, edge)], order_given=True) == (32, 2)
+    assert S._choose([(16, 2, 0.1), (32, 2, np.nextafter(edge, 1.0))], True) == (16, 2)
+    # a single candidate (one horizon fits the record) is the choice
+    assert S._choose([(16, 3, 0.2)], order_given=True) == (16, 3)
 
 
 def test_score_and_candidate_orders():
@@ -140,6 +146,8 @@ def test_auto_horizons_rules():
     assert auto_horizons(2000, 1, 1, None) == [16, 32, 64, 111]
     assert auto_horizons(18 * 256, 1, 1, None) == [16, 32, 64, 128, 256]
     assert auto_horizons(18 * 256 - 2, 1, 1, None) == [16, 32, 64, 128, 255]
+    # s_max = 128 is a candidate already: listed once
+    assert auto_horizons(18 * 128 - 1, 1, 1, None) == [16, 32, 64, 128]
     assert auto_horizons(300, 2, 2, None) == [8]  # (301) // 34 = 8
     assert auto_horizons(2000, 1, 1, 40) == [64, 111]  # s ≥ order // p + 2 = 42
     assert auto_horizons(2000, 1, 1, 14) == [16, 32, 64, 111]  # 16 ≥ 14 // 1 + 2
@@ -172,6 +180,11 @@ def test_fixed_horizon_boundaries_and_iodata():
     assert n4sid(u, y, 1.0, order=2, horizon=3, enforce_stability=False).order == 2
     with pytest.raises(ParameterError, match="order = 3 is too large for horizon = 3"):
         n4sid(u, y, 1.0, order=3, horizon=3)
+    # two outputs: order ≤ (s − 1)·p = 4 at horizon 3
+    y2 = np.column_stack([y, sps.lfilter([0.0, 0.5], [1.0, -0.5], u)])
+    assert n4sid(u, y2, 1.0, order=4, horizon=3, enforce_stability=False).order == 4
+    with pytest.raises(ParameterError, match=r"order = 5 is too large for horizon = 3"):
+        n4sid(u, y2, 1.0, order=5, horizon=3)
     # horizon s needs N ≥ 2s(m+p) + 2s − 1 samples: 29 for s = 5 (SISO)
     assert n4sid(u[:29], y[:29], 1.0, order=1, horizon=5, enforce_stability=False).horizon == 5
     with pytest.raises(DataError, match="horizon = 5 needs at least 29 samples"):
@@ -268,3 +281,56 @@ def test_every_candidate_failing_on_the_head_is_scored_on_the_whole_record(monke
     yhat = ref.simulate(u, x0=ref.x0)[:, 0]
     sc2 = next(sc for s, n, sc in res.candidates if n == 2)
     assert sc2 == pytest.approx(np.mean((y - yhat) ** 2) / np.var(y), rel=1e-6)
+
+
+_EXTENSION = """
+import json
+import numpy as np, scipy.signal as sps
+from ipmc.identify import n4sid, prbs
+u = prbs(10400, hold=40, seed=3)
+y = sps.lfilter([0.0, 0.002, -0.0019], np.poly([0.999, 0.995]), u)
+y = y + 1e-3 * np.std(y) * np.random.default_rng(1).standard_normal(u.size)
+r = n4sid(u, y, 1.0, enforce_stability=False)
+print(json.dumps({"order": r.order, "horizon": r.horizon, "why": r.horizon_reason}))
+"""
+
+
+def test_slow_plant_extends_the_horizon_grid_and_prints_nothing_but_its_result():
+    # Poles 0.999 and 0.995: the slowest turns 1.0e-3 rad per sample, so horizon 256 spans
+    # 0.26 rad < 2 rad and the grid is extended; n_fit = 6933 allows s ≤ (6933 + 1) // 18 =
+    # 385, so 384 is tried and 512 is not. Unstable high-order candidates overflow over the
+    # record; they are skipped without LAPACK printing to the standard output (run in a
+    # subprocess, whose stdout must be the one JSON line).
+    import json
+    import subprocess
+    import sys
+
+    env = {**__import__("os").environ, "OPENBLAS_NUM_THREADS": "1"}
+    proc = subprocess.run(
+        [sys.executable, "-c", _EXTENSION], capture_output=True, text=True, env=env, check=True
+    )
+    out = json.loads(proc.stdout)  # one JSON line: nothing else on stdout
+    assert out["order"] == 2 and out["horizon"] == 384
+    assert "among horizons [16, 32, 64, 128, 256, 384] (extended beyond 256" in out["why"]
+
+
+def test_short_head_rule_and_the_reasons_texts():
+    from ipmc.errors import IdentificationError
+
+    # horizon 20 (SISO) needs 2·20·2 + 2·20 − 1 = 119 samples on the part it is fitted on:
+    # N = 180 holds out 60 and fits on 120 ≥ 119
+    u, y = _second_order(n=180)
+    res = n4sid(u, y, 1.0, horizon=20, enforce_stability=False)
+    assert res.order_reason.startswith(
+        f"order {res.order}: the smallest within 5 % of the best normalised simulation MSE "
+        "on the held-out last 60 samples (fit on the first 120)"
+    )
+    # y[k] = −0.8 y[k−1] + u[k−1]: every candidate has a pole on the negative real axis
+    # (no ZOH continuous twin); with nothing else failing, the error names what to check
+    u1 = prbs(600, hold=1, seed=0)
+    y1 = sps.lfilter([0.0, 1.0], [1.0, 0.8], u1)
+    with pytest.raises(IdentificationError) as err:
+        n4sid(u1, y1, 1.0, horizon=3, continuous=True, enforce_stability=False)
+    assert str(err.value).endswith(
+        "every model had a pole on the negative real axis): check that the input excites the system"
+    )

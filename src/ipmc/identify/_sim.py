@@ -231,8 +231,14 @@ def _solve_r(R: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``R⁻¹ b`` for the triangular factor of the regressor; least squares if R is near-singular.
 
     A back substitution when the diagonal is well away from zero (``|r_ii| > 1e-10 max|r_jj|``),
-    else the minimum-norm least-squares solution (``numpy.linalg.lstsq``), as before.
+    else the minimum-norm least-squares solution (``numpy.linalg.lstsq``), as before. A
+    non-finite factor (the regressor of an unstable mode overflowed over a long record) is a
+    ``LinAlgError``: LAPACK would print a complaint to the standard output and return NaN.
     """
+    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(b))):
+        raise np.linalg.LinAlgError(
+            "the B, D, x0 regressor is not finite (an unstable mode overflowed over the record)"
+        )
     d = np.abs(np.diagonal(R))
     if d.size and d.min() > 1e-10 * d.max():
         x, info = lapack.dtrtrs(R, b)

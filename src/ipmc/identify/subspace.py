@@ -829,7 +829,7 @@ def n4sid(
     p = Y.shape[1]
     if weighting not in WEIGHTINGS:
         raise ParameterError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
-    _detrend_kind(detrend)
+    detrend = _detrend_kind(detrend)
     check_range("holdout", holdout, 0.0, 1.0, low_open=True, high_open=True)
     for name, X in (("u", U), ("y", Y)):
         flat = np.ptp(X, axis=0) == 0
