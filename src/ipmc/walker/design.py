@@ -198,7 +198,9 @@ def evaluate_design(
     f_lo_hz, f_hi_hz : float
         Frequency range [Hz].
     n_freq : int
-        Frequencies, evenly spaced.
+        Frequencies, evenly spaced. The merit's frequency step ``df`` is the grid step
+        ``(f_hi_hz - f_lo_hz) / (n_freq - 1)``; a single frequency (``n_freq = 1``, which
+        :func:`design_for_doping` refuses) counts as ``df = 1`` Hz.
 
     Returns
     -------
@@ -322,7 +324,10 @@ class WalkerDesign:
         return LinearActuator(ion=ion, n_parallel=int(self.n_parallel), n_series=int(self.n_series))
 
     def ratios_to_chapter(self) -> dict[str, float]:
-        """Each design variable divided by the chapter's (r_foot: difference in m)."""
+        """Each design variable divided by the chapter's, and ``n_units`` over its 12.
+
+        ``r_foot`` is left out: the chapter's is 0 (point feet), so it has no ratio.
+        """
         v = self.variables()
         out = {k: v[k] / CHAPTER_DESIGN[k] for k in VARIABLES if CHAPTER_DESIGN[k]}
         out["n_units"] = v["n_parallel"] * v["n_series"] / 12
