@@ -132,7 +132,8 @@ def gait_point(
     row : dict
         ``status`` (one of :data:`STATUSES`), ``spectral_radius``, ``speed_m_per_s``,
         ``step_length_m``, ``step_period_s``, ``power_w`` (mean electrical power v·i [W]),
-        ``cost_of_transport`` (``power_w / (m_total g v)``, dimensionless), ``gait_note``.
+        ``cost_of_transport`` (``power_w / (m_total g v)``, dimensionless), ``gait_note``
+        (why there is no entrained gait, or empty; at most 300 characters).
     gait : Gait or None
         The period-1 gait when one was found (entrained or not).
 
