@@ -762,13 +762,17 @@ def _first_step_falls(design: FeedbackDesign, plant: StrideMap, b: pc.Basin) -> 
     U = pc._input_grid([np.linspace(lo[k], hi[k], 9) for k in range(design.n_inputs)])
     i, j = b.slice
     outside = np.argwhere(~b.converged)
+    nu = U.shape[0]
+    per_call = max(1, 8192 // nu)  # starts per batched call (bounded memory)
     n_all = 0
-    for a, bb in outside:
-        q0 = design.q_star.copy()
-        q0[i] += b.axis_i[a]
-        q0[j] += b.axis_j[bb]
-        _, fell = pc._step_rows(plant, np.tile(q0, (U.shape[0], 1)), U)
-        n_all += bool(np.all(fell))
+    for k in range(0, outside.shape[0], per_call):
+        part = outside[k : k + per_call]
+        Q = np.repeat(design.q_star[None, :], part.shape[0], axis=0)
+        Q[:, i] += b.axis_i[part[:, 0]]
+        Q[:, j] += b.axis_j[part[:, 1]]
+        # every start under every input of U: rows start-major, nu inputs each
+        _, fell = pc._step_rows(plant, np.repeat(Q, nu, axis=0), np.tile(U, (part.shape[0], 1)))
+        n_all += int(np.sum(np.all(np.asarray(fell).reshape(part.shape[0], nu), axis=1)))
     return n_all, int(outside.shape[0])
 
 
