@@ -23,15 +23,48 @@ Examples
 False
 """
 
-from ipmc.walker.coupling import COUPLINGS, build_coupling
-from ipmc.walker.design import DesignSearch, WalkerDesign, design_for_doping
-from ipmc.walker.doping_effect import DopingEffect, doping_effect
-from ipmc.walker.drives import Passive, SquareWave, StanceAngleSwitch
-from ipmc.walker.gait import Gait, find_gait, jacobian
-from ipmc.walker.map import CHAPTER_SLICE, StrideMap
-from ipmc.walker.params import WalkerParams
-from ipmc.walker.simulate import WalkResult, default_x0, simulate_walk
-from ipmc.walker.study import WalkStudy, walk_study
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ipmc.walker.coupling import COUPLINGS, build_coupling
+    from ipmc.walker.design import DesignSearch, WalkerDesign, design_for_doping
+    from ipmc.walker.doping_effect import DopingEffect, doping_effect
+    from ipmc.walker.drives import Passive, SquareWave, StanceAngleSwitch
+    from ipmc.walker.gait import Gait, find_gait, jacobian
+    from ipmc.walker.map import CHAPTER_SLICE, StrideMap
+    from ipmc.walker.params import WalkerParams
+    from ipmc.walker.simulate import WalkResult, default_x0, simulate_walk
+    from ipmc.walker.study import WalkStudy, walk_study
+
+#: Where each public name lives. The submodules load on first use of one of their names
+#: (PEP 562), so ``import ipmc.walker`` costs nothing and ``ipmc walk`` never loads pandas
+#: or the design search (start-up, issue 15).
+_HOME: dict[str, str] = {
+    "COUPLINGS": "coupling",
+    "build_coupling": "coupling",
+    "DesignSearch": "design",
+    "WalkerDesign": "design",
+    "design_for_doping": "design",
+    "DopingEffect": "doping_effect",
+    "doping_effect": "doping_effect",
+    "Passive": "drives",
+    "SquareWave": "drives",
+    "StanceAngleSwitch": "drives",
+    "Gait": "gait",
+    "find_gait": "gait",
+    "jacobian": "gait",
+    "CHAPTER_SLICE": "map",
+    "StrideMap": "map",
+    "WalkerParams": "params",
+    "WalkResult": "simulate",
+    "default_x0": "simulate",
+    "simulate_walk": "simulate",
+    "WalkStudy": "study",
+    "walk_study": "study",
+}
 
 __all__ = [
     "CHAPTER_SLICE",
@@ -56,3 +89,21 @@ __all__ = [
     "simulate_walk",
     "walk_study",
 ]
+
+
+def __getattr__(name: str) -> object:
+    home = _HOME.get(name)
+    if home is None:
+        try:  # a submodule not imported yet (``ipmc.walker.design`` as an attribute)
+            return importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from ipmc._validate import as_1d, check_int, check_positive
 from ipmc.errors import ParameterError
@@ -28,6 +28,9 @@ from ipmc.walker.drives import (
     as_drive,
 )
 from ipmc.walker.params import WalkerParams
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "DEFAULT_MIN_STEP_ANGLE",
@@ -166,7 +169,9 @@ class WalkResult:
 
     Angles are in the stance/swing frame (``stance_angle``, ``swing_angle`` from the vertical,
     positive leaning forward) and per physical leg (``leg_a_angle``, ``leg_b_angle``; leg A is
-    in stance at t = 0). ``steps`` is the per-step table (one row per heel strike).
+    in stance at t = 0). ``steps`` is the per-step table (one row per heel strike), a
+    DataFrame built from ``step_table`` on first access (pandas is imported only then, so
+    a run that needs only :meth:`summary` never loads it).
 
     Attributes
     ----------
@@ -181,7 +186,9 @@ class WalkResult:
     hip_torque : ndarray  actuator torque on the inter-leg angle φ = θ_st − θ_sw [N·m]
     actuator_displacement : ndarray  contraction y = r_h ψ [m]
     normal_force : ndarray  ground reaction normal to the slope [N]
-    steps : pandas.DataFrame  per-step table (see :data:`dynamics.STEP_COLS`)
+    steps : pandas.DataFrame  per-step table: a ``step`` index column, then the columns of
+        :data:`dynamics.STEP_COLS` (``switched`` as bool)
+    step_table : ndarray  (n_steps, len(STEP_COLS)) the same numbers as plain floats
     fell : bool
     fall_reason : str  ("" if it did not fall)
     fall_time : float  [s] (nan if it did not fall)
@@ -202,13 +209,30 @@ class WalkResult:
     hip_torque: np.ndarray
     actuator_displacement: np.ndarray
     normal_force: np.ndarray
-    steps: pd.DataFrame
+    step_table: np.ndarray = field(repr=False)
     fell: bool
     fall_reason: str
     fall_time: float
     end_time: float
     params: WalkerParams
     final_state: np.ndarray = field(repr=False)
+    _steps: pd.DataFrame | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def steps(self) -> pd.DataFrame:
+        """Per-step table, one row per heel strike (built once, on first access)."""
+        table = self._steps
+        if table is None:
+            import pandas as pd  # lazily: pandas costs ≈ 0.4 s of start-up
+
+            table = pd.DataFrame(self.step_table, columns=list(dyn.STEP_COLS))
+            table["switched"] = table["switched"].astype(bool)
+            table.insert(0, "step", np.arange(len(self.step_table)))
+            object.__setattr__(self, "_steps", table)
+        return table
+
+    def _column(self, name: str) -> np.ndarray:
+        return self.step_table[:, dyn.STEP_COLS.index(name)]
 
     @property
     def leg_a_angle(self) -> np.ndarray:
@@ -232,7 +256,7 @@ class WalkResult:
 
     @property
     def n_steps(self) -> int:
-        return len(self.steps)
+        return len(self.step_table)
 
     def summary(self, skip: int | None = None) -> dict[str, float]:
         """Scalars of the walk, averaged over the steps after the first ``skip``.
@@ -245,41 +269,40 @@ class WalkResult:
         (electrical power / (M g speed), dimensionless; nan when not moving),
         ``mechanical_cost_of_transport``.
         """
-        st = self.steps
-        n = len(st)
+        n = len(self.step_table)
         k0 = n // 2 if skip is None else min(int(skip), n)
-        w = st.iloc[k0:]
-        dur = float(w["period_s"].sum())
-        dist = float(w["length_m"].sum())
+        period, length = self._column("period_s"), self._column("length_m")
+        dur = _skipna_sum(period[k0:])
+        dist = _skipna_sum(length[k0:])
         nan = float("nan")
         speed = dist / dur if dur > 0 else nan
         mg = self.params.total_mass * self.params.g
-        p_el = float(w["electrical_energy_j"].sum()) / dur if dur > 0 else nan
-        p_mech = float(w["actuator_work_j"].sum()) / dur if dur > 0 else nan
+        p_el = _skipna_sum(self._column("electrical_energy_j")[k0:]) / dur if dur > 0 else nan
+        p_mech = _skipna_sum(self._column("actuator_work_j")[k0:]) / dur if dur > 0 else nan
+        loss = _skipna_sum(self._column("impact_loss_j")[k0:])
         return {
             "n_steps": n,
             "fell": bool(self.fell),
             "fall_reason": self.fall_reason,
             "fall_time_s": self.fall_time,
             "duration_s": self.end_time - float(self.time[0]) if self.time.size else 0.0,
-            "distance_m": float(st["length_m"].sum()),
+            "distance_m": _skipna_sum(length),
             "speed_m_per_s": speed,
-            "step_period_s": float(w["period_s"].mean()) if len(w) else nan,
-            "step_length_m": float(w["length_m"].mean()) if len(w) else nan,
+            "step_period_s": _skipna_mean(period[k0:]) if n > k0 else nan,
+            "step_length_m": _skipna_mean(length[k0:]) if n > k0 else nan,
             "mean_power_w": p_el,
             "mechanical_power_w": p_mech,
             "positive_mechanical_power_w": self._pos_power(k0),
-            "impact_loss_w": float(w["impact_loss_j"].sum()) / dur if dur > 0 else nan,
+            "impact_loss_w": loss / dur if dur > 0 else nan,
             "cost_of_transport": p_el / (mg * speed) if speed and speed > 0 else nan,
             "mechanical_cost_of_transport": (p_mech / (mg * speed) if speed and speed > 0 else nan),
         }
 
     def _pos_power(self, k0: int) -> float:
-        st = self.steps
-        if len(st) <= k0:
+        if len(self.step_table) <= k0:
             return float("nan")
-        t0 = float(st["t_start_s"].iloc[k0])
-        t1 = float(st["t_impact_s"].iloc[-1])
+        t0 = float(self._column("t_start_s")[k0])
+        t1 = float(self._column("t_impact_s")[-1])
         m = (self.time >= t0) & (self.time <= t1)
         if m.sum() < 2 or t1 <= t0:
             return float("nan")
@@ -288,6 +311,8 @@ class WalkResult:
 
     def to_pandas(self) -> pd.DataFrame:
         """Time series with unit-suffixed columns."""
+        import pandas as pd
+
         return pd.DataFrame(
             {
                 "time_s": self.time,
@@ -323,6 +348,17 @@ class WalkResult:
         if self.fell:
             ax[0].set_title(f"fell at {self.fall_time:.3f} s: {self.fall_reason}")
         return ax
+
+
+def _skipna_sum(x: np.ndarray) -> float:
+    """Sum skipping NaN (0 for none), as pandas' ``Series.sum``: NaN set to 0, then summed."""
+    return float(np.where(np.isnan(x), 0.0, x).sum())
+
+
+def _skipna_mean(x: np.ndarray) -> float:
+    """Mean skipping NaN (nan for none), as pandas' ``Series.mean``: NaN-free sum / count."""
+    count = int(np.count_nonzero(~np.isnan(x)))
+    return _skipna_sum(x) / count if count else float("nan")
 
 
 def initial_state(model: Model, x0: object) -> tuple[np.ndarray, float]:
@@ -534,9 +570,6 @@ def run_batch(
 def result_from_kernel(model: Model, out) -> WalkResult:
     status, t_end, s_end, _sigma, k, table, rec, n_rec, _crossed = out
     rec = rec[:n_rec]
-    steps = pd.DataFrame(table[:k], columns=list(dyn.STEP_COLS))
-    steps["switched"] = steps["switched"].astype(bool)
-    steps.insert(0, "step", np.arange(k))
     fell = status >= 10
     return WalkResult(
         time=rec[:, 0].copy(),
@@ -550,7 +583,7 @@ def result_from_kernel(model: Model, out) -> WalkResult:
         hip_torque=rec[:, 8].copy(),
         actuator_displacement=rec[:, 9] * rec[:, 5],
         normal_force=rec[:, 10].copy(),
-        steps=steps,
+        step_table=table[:k],
         fell=bool(fell),
         fall_reason=dyn.FALL_REASONS.get(int(status), ""),
         fall_time=float(t_end) if fell else float("nan"),

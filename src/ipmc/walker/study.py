@@ -17,8 +17,7 @@ on it; :class:`WalkStudy` holds both and names their quantities apart in one sum
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from ipmc._validate import check_int
 from ipmc.errors import ParameterError
@@ -26,6 +25,9 @@ from ipmc.walker import gait as _gait
 from ipmc.walker.gait import Gait
 from ipmc.walker.params import WalkerParams
 from ipmc.walker.simulate import WalkResult, simulate_walk
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["DEPRECATED_KEYS", "WalkStudy", "walk_study"]
 
