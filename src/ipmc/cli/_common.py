@@ -19,16 +19,35 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterable
+from functools import cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
 
 import ipmc
 from ipmc import _json
 from ipmc.errors import ParameterError
 
-err_console = Console(stderr=True)
+if TYPE_CHECKING:
+    from rich.console import Console
+
+
+@cache
+def _stderr_console() -> Console:
+    from rich.console import Console  # lazily: a --json run never prints through rich
+
+    return Console(stderr=True)
+
+
+class _LazyConsole:
+    """``rich.console.Console(stderr=True)``, created on first use (start-up, issue 15)."""
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(_stderr_console(), name)
+
+
+err_console = _LazyConsole()
 
 #: Suffixes accepted per output kind.
 SUFFIXES: dict[str, tuple[str, ...]] = {

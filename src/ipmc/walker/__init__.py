@@ -26,6 +26,8 @@ False
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -107,3 +109,25 @@ def __getattr__(name: str) -> object:
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
+
+
+#: Public names that are also the name of a submodule: the name means the function.
+_SHADOWED = frozenset({"doping_effect"})
+
+
+class _Package(types.ModuleType):
+    """This package; loading the submodule ``doping_effect`` keeps the name the function.
+
+    The import system binds every submodule it loads on its package (``setattr``); with the
+    names loaded lazily, loading :mod:`ipmc.walker.doping_effect` (e.g. through the design
+    module) would otherwise turn ``ipmc.walker.doping_effect`` into the module.
+    """
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if name in _SHADOWED and isinstance(value, types.ModuleType):
+            if value.__name__ == f"{__name__}.{name}":
+                return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
