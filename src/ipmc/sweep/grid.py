@@ -30,11 +30,14 @@ import tomllib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from ipmc.errors import ParameterError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "MAX_AXIS_VALUES",
@@ -575,6 +578,8 @@ class Grid:
         >>> Grid({"x": [1, 2]}, fixed={"y": 0}).to_pandas().shape
         (2, 2)
         """
+        import pandas as pd  # lazily (start-up)
+
         return pd.DataFrame(self.points(), columns=list(self.names))
 
     def to_dict(self) -> dict[str, object]:

@@ -30,10 +30,12 @@ import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from ipmc.errors import DataError, MissingDependencyError, ParameterError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "RESERVED_COLUMNS",
@@ -876,6 +878,8 @@ def load_results(
     ]
     if traceback:
         columns.append("traceback")
+    import pandas as pd  # lazily (start-up)
+
     return pd.DataFrame.from_records(records, columns=columns)
 
 

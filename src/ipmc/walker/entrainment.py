@@ -12,9 +12,9 @@ each other after ``walk_steps`` steps; such a walk also seeds Newton's method). 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from ipmc._validate import as_1d, check_int
 from ipmc.errors import ConvergenceError
@@ -22,6 +22,9 @@ from ipmc.walker.drives import SquareWave
 from ipmc.walker.gait import find_gait
 from ipmc.walker.map import StrideMap
 from ipmc.walker.simulate import simulate_walk
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["EntrainmentMap", "entrainment_map", "entrainment_point"]
 
@@ -220,6 +223,8 @@ def entrainment_map(
             )
             row["walks_from_rest"] = walks
             rows.append(row)
+    import pandas as pd  # lazily (start-up)
+
     return EntrainmentMap(table=pd.DataFrame(rows), coupling=coupling)
 
 
