@@ -12,8 +12,15 @@ are printed).
   pointed at an empty folder, minus their warm time — for this tree and, in the same run, for
   an older tree (``--baseline-rev``, default the commit before the start-up work), exported
   with ``git archive`` into a temporary folder.
+* "warm" means as after an install: the numba cache filled *and* the bytecode written (the
+  untimed first run of each tree writes ``__pycache__`` even under
+  ``PYTHONDONTWRITEBYTECODE``; ``--no-write-bytecode`` keeps the caller's setting, so a tree
+  without ``__pycache__`` is then compiled from source on every run).
+* optionally (``--warm-rev REV``) the warm walk of an older tree, interleaved with the others,
+  so a start-up change is judged against its parent in one run.
 
-Run: ``python bench/startup.py [--repeat 5] [--cold-repeat 2] [--baseline-rev REV]``.
+Run: ``python bench/startup.py [--repeat 5] [--cold-repeat 2] [--baseline-rev REV]
+[--warm-rev REV] [--no-write-bytecode]`` (``--cold-repeat 0`` skips the cold-cache runs).
 """
 
 from __future__ import annotations
@@ -34,12 +41,18 @@ HELP = [sys.executable, "-m", "ipmc", "--help"]
 WALK = [sys.executable, "-m", "ipmc", "walk", "--preset", "goswami", "--slope-deg", "3"]
 WALK += ["--drive", "passive", "--find-gait", "--json"]
 SWIM = [sys.executable, "-m", "ipmc", "swim", "--duration", "2", "--json"]
+WRITE_BYTECODE = {"fill": True}  # the untimed filling runs write __pycache__
 
 
-def run(cmd: list[str], src: Path, cache: str | None = None) -> float:
-    """Wall time [s] of one process running ``cmd`` with ``src`` first on the path."""
+def run(cmd: list[str], src: Path, cache: str | None = None, *, fill: bool = False) -> float:
+    """Wall time [s] of one process running ``cmd`` with ``src`` first on the path.
+
+    ``fill``: an untimed run that fills the caches (it writes bytecode unless told not to).
+    """
     env = dict(os.environ, PYTHONPATH=str(src))
     env.pop("NUMBA_CACHE_DIR", None)
+    if fill and WRITE_BYTECODE["fill"]:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = cache
     t0 = time.perf_counter()
@@ -64,15 +77,34 @@ def cold_compile(src: Path, warm: dict[str, float], repeat: int) -> list[float]:
     return out
 
 
-def main(repeat: int = 5, cold_repeat: int = 2, baseline_rev: str | None = "a90c182") -> dict:
+def main(
+    repeat: int = 5,
+    cold_repeat: int = 2,
+    baseline_rev: str | None = "a90c182",
+    warm_rev: str | None = None,
+) -> dict:
+    with tempfile.TemporaryDirectory(prefix="ipmc-warm-") as tmp:
+        old_src = export_tree(warm_rev, Path(tmp)) if warm_rev else None
+        return _main(repeat, cold_repeat, baseline_rev, warm_rev, old_src)
+
+
+def _main(repeat, cold_repeat, baseline_rev, warm_rev, old_src: Path | None) -> dict:
     src = ROOT / "src"
-    run(WALK, src)  # fill the numba cache of this tree
-    run(SWIM, src)
+    for cmd in (HELP, WALK, SWIM):  # fill the numba and bytecode caches of this tree
+        run(cmd, src, fill=True)
+    if old_src is not None:
+        run(HELP, old_src, fill=True)
+        run(WALK, old_src, fill=True)
+    print(f"bytecode written by the filling runs: {WRITE_BYTECODE['fill']}")
     times: dict[str, list[float]] = {"baseline": [], "help": [], "walk": [], "swim": []}
+    if old_src is not None:
+        times["walk_old"] = []
     for _ in range(repeat):  # interleaved
         times["baseline"].append(run(BASELINE, src))
         times["help"].append(run(HELP, src))
         times["walk"].append(run(WALK, src))
+        if old_src is not None:
+            times["walk_old"].append(run(WALK, old_src))
         times["swim"].append(run(SWIM, src))
     med = {k: statistics.median(v) for k, v in times.items()}
     base = med["baseline"]
@@ -91,6 +123,14 @@ def main(repeat: int = 5, cold_repeat: int = 2, baseline_rev: str | None = "a90c
         f"(pairwise {min(walk_ratios):.2f}–{max(walk_ratios):.2f}; target ≤ 4)"
     )
     result = {"help_ratio": med["help"] / base, "walk_ratio": med["walk"] / base}
+    if old_src is not None:
+        old_ratios = [w / b for w, b in zip(times["walk_old"], times["baseline"], strict=True)]
+        print(f"warm walk, {warm_rev:28s} {stats(times['walk_old'])}")
+        print(
+            f"ratio walk {warm_rev} / baseline {med['walk_old'] / base:5.2f}×  "
+            f"(pairwise {min(old_ratios):.2f}–{max(old_ratios):.2f})"
+        )
+        result["walk_old_ratio"] = med["walk_old"] / base
     if cold_repeat > 0:
         ours = cold_compile(src, med, cold_repeat)
         print(f"cold compile, this tree                {stats(ours)}")
@@ -99,8 +139,8 @@ def main(repeat: int = 5, cold_repeat: int = 2, baseline_rev: str | None = "a90c
             with tempfile.TemporaryDirectory(prefix="ipmc-base-") as tmp:
                 old_src = export_tree(baseline_rev, Path(tmp))
                 if old_src is not None:
-                    run(WALK, old_src)
-                    run(SWIM, old_src)
+                    run(WALK, old_src, fill=True)
+                    run(SWIM, old_src, fill=True)
                     old_warm = {"walk": run(WALK, old_src), "swim": run(SWIM, old_src)}
                     old = cold_compile(old_src, old_warm, cold_repeat)
                     print(f"cold compile, {baseline_rev:24s} {stats(old)}")
@@ -115,5 +155,14 @@ if __name__ == "__main__":
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--cold-repeat", type=int, default=2)
     parser.add_argument("--baseline-rev", default="a90c182", help="'' to skip the old tree")
+    parser.add_argument(
+        "--warm-rev", default="", help="also time the warm walk of this older tree (interleaved)"
+    )
+    parser.add_argument(
+        "--no-write-bytecode",
+        action="store_true",
+        help="the filling runs keep the caller's PYTHONDONTWRITEBYTECODE",
+    )
     args = parser.parse_args()
-    main(args.repeat, args.cold_repeat, args.baseline_rev or None)
+    WRITE_BYTECODE["fill"] = not args.no_write_bytecode
+    main(args.repeat, args.cold_repeat, args.baseline_rev or None, args.warm_rev or None)

@@ -110,6 +110,7 @@ NOT_FOR_WALK = tuple(m for m in HEAVY if m != "numba") + (
     "distributed",
     "scipy.optimize",
     "rich",
+    "ipmc.actuator",  # the passive Goswami walker has no hip actuator
     "ipmc.sweep",
     "ipmc.walker.design",
     "ipmc.walker.doping_effect",

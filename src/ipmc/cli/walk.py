@@ -129,7 +129,6 @@ def walk(
     drv = parse_drive(drive)
     import dataclasses
 
-    from ipmc.actuator import LinearActuator
     from ipmc.walker import WalkerParams, walk_study
 
     factory = {
@@ -147,13 +146,13 @@ def walk(
             params = dataclasses.replace(params, slope=math.radians(slope_deg))
     if allow_extreme and "allow_extreme" in {f.name for f in dataclasses.fields(params)}:
         params = dataclasses.replace(params, allow_extreme=True)
-    act = (
-        None
-        if params.r_hip == 0.0
-        else LinearActuator(
+    act = None
+    if params.r_hip != 0.0:  # a walker without a hip actuator needs no actuator model
+        from ipmc.actuator import LinearActuator
+
+        act = LinearActuator(
             ion=ion, n_parallel=parallel, n_series=series, allow_extreme=allow_extreme
         )
-    )
     record = {
         "preset": key,
         "slope_deg": math.degrees(params.slope),
