@@ -255,6 +255,12 @@ def test_walk_summary_without_pandas_equals_the_pandas_reductions():
         for skip in (None, 0, 3, 8, 9, 20):
             ours, ref = res.summary(skip), _pandas_summary(res, skip)
             assert all(_same(ours[k], ref[k]) for k in ref), (skip, ours, ref)
+    # one release of the old constructor argument: steps=DataFrame warns and round-trips
+    fields = {f.name: getattr(r, f.name) for f in dataclasses.fields(r) if f.init}
+    del fields["step_table"]
+    with pytest.warns(DeprecationWarning, match="step_table"):
+        old = type(r)(steps=r.steps, **fields)
+    assert old.steps is r.steps and np.array_equal(old.step_table, r.step_table)
     clone = pickle.loads(pickle.dumps(r))
     assert clone.steps.equals(r.steps)
     pairs = zip(clone.summary().values(), r.summary().values(), strict=True)

@@ -10,7 +10,9 @@ raw tuple into a :class:`WalkResult`.
 
 from __future__ import annotations
 
+import inspect
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -359,6 +361,29 @@ def _skipna_mean(x: np.ndarray) -> float:
     """Mean skipping NaN (nan for none), as pandas' ``Series.mean``: NaN-free sum / count."""
     count = int(np.count_nonzero(~np.isnan(x)))
     return _skipna_sum(x) / count if count else float("nan")
+
+
+_dataclass_init = WalkResult.__init__
+
+
+def _init_with_steps(self, *, steps: pd.DataFrame | None = None, **fields: object) -> None:
+    # one release of the old constructor argument ``steps=`` (the per-step DataFrame)
+    if steps is not None:
+        warnings.warn(
+            "WalkResult(steps=...) is deprecated and will be removed in the next release; pass "
+            "step_table, the (n_steps, len(dynamics.STEP_COLS)) array (steps is built from it)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        fields.setdefault("step_table", steps[list(dyn.STEP_COLS)].to_numpy(dtype=float))
+    _dataclass_init(self, **fields)
+    if steps is not None:
+        object.__setattr__(self, "_steps", steps)
+
+
+_init_with_steps.__doc__ = _dataclass_init.__doc__
+_init_with_steps.__signature__ = inspect.signature(_dataclass_init)  # the fields, as documented
+WalkResult.__init__ = _init_with_steps
 
 
 def initial_state(model: Model, x0: object) -> tuple[np.ndarray, float]:
