@@ -112,6 +112,29 @@ def test_blockwise_fit_equals_dense_least_squares():
     np.testing.assert_allclose(np.r_[B.ravel("F"), D.ravel("F"), x0], theta, rtol=1e-9, atol=1e-12)
 
 
+def test_direct_regressor_equals_the_modal_one_and_the_fits_agree():
+    # The short-record regressor (the state recursion, ipmc.identify._kernels) against the
+    # modal form of output_regressors, a second method: a complex pair, a real mode and a
+    # fast mode (0.05ᵗ falls below 1e-300 within the record: the free response stops there).
+    from ipmc.identify._kernels import regressor_direct
+
+    rng = np.random.default_rng(8)
+    A = np.array([[0.9, 0.3, 0.0, 0.0], [-0.3, 0.9, 0.0, 0.0], [0.0, 0.0, 0.5, 0.0]])
+    A = np.vstack([A, [0.0, 0.0, 0.0, 0.05]])
+    C = rng.standard_normal((2, 4))
+    u = rng.standard_normal((900, 3))
+    y = rng.standard_normal((900, 2))
+    for ft in (False, True):
+        direct = regressor_direct(A, C, u, ft, True)
+        modal = _sim.output_regressors(A, C, u, feedthrough=ft)
+        np.testing.assert_allclose(direct, modal, rtol=0, atol=1e-12 * np.abs(modal).max())
+    # fit_bdx0 takes the direct path (N·m·n³ = 1.7e5) or, with a smaller chunk, the modal
+    # blockwise one: the same least-squares solution
+    direct, blockwise = _sim.fit_bdx0(A, C, u, y, True), _sim.fit_bdx0(A, C, u, y, True, chunk=400)
+    for a, b in zip(direct, blockwise, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
 def test_free_response_is_truncated_without_subnormals():
     # Issue 13: 0.9·e^{±0.3j} over 87 381 samples used to leave 145 258 subnormal entries.
     lam = np.array([0.9 * np.exp(0.3j), 0.9 * np.exp(-0.3j)])

@@ -110,14 +110,17 @@ def _swimmer_tasks() -> list[tuple[str, Callable[[], object]]]:
 
 def _identify_tasks() -> list[tuple[str, Callable[[], object]]]:
     def subspace() -> None:
-        # a short SISO record reaches n4sid's compiled Gram sums and modal regressor
+        # a short SISO record reaches n4sid's compiled Gram sums, gather and direct
+        # regressor; a blockwise fit (small chunks) the modal filter of long records
         import numpy as np
 
-        from ipmc.identify import n4sid
+        from ipmc.identify import _sim, n4sid
 
         u = np.random.default_rng(0).standard_normal(300)
         y = np.r_[0.0, 0.5 * u[:-1]]
-        n4sid(u, y, dt=0.1, order=1, horizon=5)
+        res = n4sid(u, y, dt=0.1, order=1, horizon=5)
+        A, _, C, _ = res.matrices
+        _sim.fit_bdx0(A, C, u[:, None], y[:, None], False, chunk=100)
 
     return [("identify_n4sid", subspace)]
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["gather_lower", "gram_blocks_direct", "modal_filter"]
+__all__ = ["gather_lower", "gram_blocks_direct", "modal_filter", "regressor_direct"]
 
 
 @njit(cache=True)
@@ -131,3 +131,90 @@ def gather_lower(K: np.ndarray, lag: np.ndarray, chan: np.ndarray) -> np.ndarray
             else:
                 G[r, c] = K[a2, c2, c1, a1 - a2]
     return G
+
+
+@njit(cache=True)
+def regressor_direct(
+    A: np.ndarray, C: np.ndarray, u: np.ndarray, feedthrough: bool, with_x0: bool
+) -> np.ndarray:
+    """The B/D/x0 regressor Φ (p·N, k) of :func:`ipmc.identify._sim.output_regressors` by the
+    state recursion itself: for short records and low orders, where the O(N·n³·m) recursion
+    costs less than the modal decomposition's NumPy calls.
+
+    Column ``i·n + l`` is the output of ``x_{t+1} = A x_t + e_l u[t, i]`` from ``x_0 = 0``;
+    then (``feedthrough``) ``i·p + q``: ``u[t, i]`` in output q's rows; then (``with_x0``) the
+    free response ``C Aᵗ`` (zero once ``Aᵗ`` has fallen below 1e-300, no subnormal floats).
+    Rows are output-major (row ``q·N + t``).
+
+    Examples
+    --------
+    >>> Phi = regressor_direct(np.array([[0.5]]), np.array([[2.0]]), np.ones((3, 1)), False, True)
+    >>> Phi.tolist()  # y = 2 x, x_{t+1} = 0.5 x_t + u_t; free response 2·0.5ᵗ
+    [[0.0, 2.0], [2.0, 1.0], [3.0, 0.5]]
+    """
+    N, m = u.shape
+    n = A.shape[0]
+    p = C.shape[0]
+    kb = n * m
+    kd = p * m if feedthrough else 0
+    k = kb + kd + (n if with_x0 else 0)
+    Phi = np.zeros((p * N, k))
+    X = np.empty((n, n))
+    Xn = np.empty((n, n))
+    for i in range(m):
+        for r in range(n):
+            for c in range(n):
+                X[r, c] = 0.0
+        for t in range(N):
+            for q in range(p):
+                for c in range(n):
+                    acc = 0.0
+                    for r in range(n):
+                        acc += C[q, r] * X[r, c]
+                    Phi[q * N + t, i * n + c] = acc
+            ut = u[t, i]
+            for r in range(n):
+                for c in range(n):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += A[r, j] * X[j, c]
+                    Xn[r, c] = acc
+            for r in range(n):
+                for c in range(n):
+                    X[r, c] = Xn[r, c]
+                X[r, r] += ut
+    if feedthrough:
+        for i in range(m):
+            for q in range(p):
+                for t in range(N):
+                    Phi[q * N + t, kb + i * p + q] = u[t, i]
+    if with_x0:
+        o = kb + kd
+        for r in range(n):
+            for c in range(n):
+                X[r, c] = 1.0 if r == c else 0.0
+        for t in range(N):
+            big = 0.0
+            for r in range(n):
+                for c in range(n):
+                    a = abs(X[r, c])
+                    if a > big:
+                        big = a
+            if big < 1e-300:
+                break
+            for q in range(p):
+                for c in range(n):
+                    acc = 0.0
+                    for r in range(n):
+                        acc += C[q, r] * X[r, c]
+                    Phi[q * N + t, o + c] = acc
+            for r in range(n):
+                for c in range(n):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += A[r, j] * X[j, c]
+                    Xn[r, c] = acc
+            for r in range(n):
+                for c in range(n):
+                    X[r, c] = Xn[r, c]
+    return Phi

@@ -34,6 +34,9 @@ __all__ = [
 ]
 
 CHUNK = 1 << 15  # samples per block of the least-squares accumulation
+# N·m·n³ below which a single-block regressor is built by the state recursion itself
+# (ipmc.identify._kernels.regressor_direct) rather than through the modal form
+DIRECT_REGRESSOR_WORK = 2_000_000
 
 
 def free_response(
@@ -192,10 +195,24 @@ def fit_bdx0_sim(
     y = np.asarray(y, float).reshape(len(y), -1)
     N, m = u.shape
     n, p = A.shape[0], C.shape[0]
-    md = modal(A)
+    if N <= chunk and N * m * n**3 <= DIRECT_REGRESSOR_WORK:
+        from ipmc.identify._kernels import regressor_direct  # lazily: numba start-up
+
+        md = False  # not needed: dsim below computes it if ever required
+        blocks = [
+            (
+                regressor_direct(A, C, np.ascontiguousarray(u), feedthrough, with_x0).reshape(
+                    p, N, -1
+                ),
+                slice(0, N),
+            )
+        ]
+    else:
+        md = modal(A)
+        blocks = _regressor_blocks(A, C, u, feedthrough, with_x0, chunk, md)
     R = None
     kept = []
-    for blk, sl in _regressor_blocks(A, C, u, feedthrough, with_x0, chunk, md):
+    for blk, sl in blocks:
         k = blk.shape[2]
         flat = blk.reshape(-1, k)
         rows = np.concatenate([flat, y[sl].T.reshape(-1, 1)], axis=1)
