@@ -112,7 +112,7 @@ def test_blockwise_fit_equals_dense_least_squares():
     np.testing.assert_allclose(np.r_[B.ravel("F"), D.ravel("F"), x0], theta, rtol=1e-9, atol=1e-12)
 
 
-def test_direct_regressor_equals_the_modal_one_and_the_fits_agree():
+def test_direct_regressor_equals_the_modal_one_and_the_fits_agree(monkeypatch):
     # The short-record regressor (the state recursion, ipmc.identify._kernels) against the
     # modal form of output_regressors, a second method: a complex pair, a real mode and a
     # fast mode (0.05ᵗ falls below 1e-300 within the record: the free response stops there).
@@ -128,9 +128,11 @@ def test_direct_regressor_equals_the_modal_one_and_the_fits_agree():
         direct = regressor_direct(A, C, u, ft, True)
         modal = _sim.output_regressors(A, C, u, feedthrough=ft)
         np.testing.assert_allclose(direct, modal, rtol=0, atol=1e-12 * np.abs(modal).max())
-    # fit_bdx0 takes the direct path (N·m·n³ = 1.7e5) or, with a smaller chunk, the modal
-    # blockwise one: the same least-squares solution
-    direct, blockwise = _sim.fit_bdx0(A, C, u, y, True), _sim.fit_bdx0(A, C, u, y, True, chunk=400)
+    # fit_bdx0 on the direct path (forced: N·m·n³ = 1.7e5 is above its default bound) and on
+    # the blockwise modal one: the same least-squares solution
+    blockwise = _sim.fit_bdx0(A, C, u, y, True, chunk=400)
+    monkeypatch.setattr(_sim, "DIRECT_REGRESSOR_WORK", 10**6)
+    direct = _sim.fit_bdx0(A, C, u, y, True)
     for a, b in zip(direct, blockwise, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
 

@@ -159,30 +159,27 @@ def regressor_direct(
     kd = p * m if feedthrough else 0
     k = kb + kd + (n if with_x0 else 0)
     Phi = np.zeros((p * N, k))
-    X = np.empty((n, n))
-    Xn = np.empty((n, n))
+    x = np.empty(n)
+    xn = np.empty(n)
     for i in range(m):
-        for r in range(n):
-            for c in range(n):
-                X[r, c] = 0.0
-        for t in range(N):
-            for q in range(p):
-                for c in range(n):
+        for col in range(n):  # the simulation driven through state ``col``
+            for r in range(n):
+                x[r] = 0.0
+            c = i * n + col
+            for t in range(N):
+                for q in range(p):
                     acc = 0.0
                     for r in range(n):
-                        acc += C[q, r] * X[r, c]
-                    Phi[q * N + t, i * n + c] = acc
-            ut = u[t, i]
-            for r in range(n):
-                for c in range(n):
+                        acc += C[q, r] * x[r]
+                    Phi[q * N + t, c] = acc
+                for r in range(n):
                     acc = 0.0
                     for j in range(n):
-                        acc += A[r, j] * X[j, c]
-                    Xn[r, c] = acc
-            for r in range(n):
-                for c in range(n):
-                    X[r, c] = Xn[r, c]
-                X[r, r] += ut
+                        acc += A[r, j] * x[j]
+                    xn[r] = acc
+                for r in range(n):
+                    x[r] = xn[r]
+                x[col] += u[t, i]
     if feedthrough:
         for i in range(m):
             for q in range(p):
@@ -190,31 +187,25 @@ def regressor_direct(
                     Phi[q * N + t, kb + i * p + q] = u[t, i]
     if with_x0:
         o = kb + kd
-        for r in range(n):
-            for c in range(n):
-                X[r, c] = 1.0 if r == c else 0.0
-        for t in range(N):
-            big = 0.0
+        for col in range(n):  # C Aᵗ e_col
             for r in range(n):
-                for c in range(n):
-                    a = abs(X[r, c])
-                    if a > big:
-                        big = a
-            if big < 1e-300:
-                break
-            for q in range(p):
-                for c in range(n):
+                x[r] = 1.0 if r == col else 0.0
+            for t in range(N):
+                big = 0.0
+                for r in range(n):
+                    big = max(big, abs(x[r]))
+                if big < 1e-300:
+                    break
+                for q in range(p):
                     acc = 0.0
                     for r in range(n):
-                        acc += C[q, r] * X[r, c]
-                    Phi[q * N + t, o + c] = acc
-            for r in range(n):
-                for c in range(n):
+                        acc += C[q, r] * x[r]
+                    Phi[q * N + t, o + col] = acc
+                for r in range(n):
                     acc = 0.0
                     for j in range(n):
-                        acc += A[r, j] * X[j, c]
-                    Xn[r, c] = acc
-            for r in range(n):
-                for c in range(n):
-                    X[r, c] = Xn[r, c]
+                        acc += A[r, j] * x[j]
+                    xn[r] = acc
+                for r in range(n):
+                    x[r] = xn[r]
     return Phi

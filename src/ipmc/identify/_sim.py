@@ -36,7 +36,7 @@ __all__ = [
 CHUNK = 1 << 15  # samples per block of the least-squares accumulation
 # N·m·n³ below which a single-block regressor is built by the state recursion itself
 # (ipmc.identify._kernels.regressor_direct) rather than through the modal form
-DIRECT_REGRESSOR_WORK = 2_000_000
+DIRECT_REGRESSOR_WORK = 50_000
 
 
 def free_response(
@@ -201,9 +201,13 @@ def fit_bdx0_sim(
         md = False  # not needed: dsim below computes it if ever required
         blocks = [
             (
-                regressor_direct(A, C, np.ascontiguousarray(u), feedthrough, with_x0).reshape(
-                    p, N, -1
-                ),
+                regressor_direct(
+                    np.ascontiguousarray(A),
+                    np.ascontiguousarray(C),
+                    np.ascontiguousarray(u),
+                    feedthrough,
+                    with_x0,
+                ).reshape(p, N, -1),
                 slice(0, N),
             )
         ]
