@@ -225,7 +225,7 @@ def bench_synthetic(repeats: int) -> None:
 
 
 _MEM_CHILD = """
-import os, sys, json, resource
+import os, sys, json
 for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[v] = "1"
 import numpy as np, scipy.linalg, scipy.signal, scipy.fft
@@ -236,15 +236,19 @@ from ipmc.identify._slicot import moesp
 d = np.load(sys.argv[2])
 u, y = d["u"], d["y"]
 n4sid(u[:5000], y[:5000], 1.0, order=4, horizon=20); moesp(u[:5000], y[:5000], 20, 4)
-def rss_kib():
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
-before = rss_kib()  # current, not peak: the peak of the call is measured above it
+def status_kib(key):
+    with open("/proc/self/status") as fh:
+        return next(int(l.split()[1]) for l in fh if l.startswith(key + ":"))
+# Reset the peak (VmHWM) to the current resident set (Linux: 5 > clear_refs), so that the
+# peak measured below is the call's own and not that of the loading above.
+with open("/proc/self/clear_refs", "w") as fh:
+    fh.write("5")
+before = status_kib("VmRSS")
 if sys.argv[1] == "ipmc":
     n4sid(u, y, 1.0, order=4, horizon=int(sys.argv[3]))
 else:
     moesp(u, y, int(sys.argv[3]), 4)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+after = status_kib("VmHWM")
 print(json.dumps({"peak_above_data_mib": (after - before) / 1024}))
 """
 

@@ -33,7 +33,7 @@ __all__ = [
     "discrete_matrices",
 ]
 
-CHUNK = 1 << 15  # samples per block of the least-squares accumulation
+CHUNK = 1 << 13  # samples per block of the least-squares accumulation (peak memory: measured)
 # N·m·n³ below which a single-block regressor is built by the state recursion itself
 # (ipmc.identify._kernels.regressor_direct) rather than through the modal form
 DIRECT_REGRESSOR_WORK = 50_000

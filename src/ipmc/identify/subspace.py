@@ -981,10 +981,14 @@ def n4sid(
             FutureWarning,
             stacklevel=2,
         )
-    yhat = yhat * sy
-    # The NRMSE fit of metrics.fit_percent, without its checks (Y and ŷ are checked above).
-    e, c = Y - yhat, Y - Y.mean(axis=0)
-    fit = 100.0 * (1.0 - np.sqrt(np.einsum("ij,ij->j", e, e) / np.einsum("ij,ij->j", c, c)))
+    yhat *= sy
+    # The NRMSE fit of metrics.fit_percent, without its checks (Y and ŷ are checked above);
+    # one (N, p) scratch array, reused (peak memory on long records).
+    e = Y - yhat
+    num = np.einsum("ij,ij->j", e, e)
+    np.subtract(Y, Y.mean(axis=0), out=e)
+    fit = 100.0 * (1.0 - np.sqrt(num / np.einsum("ij,ij->j", e, e)))
+    del e
     return SubspaceResult(
         matrices=(A, B / su, C * sy, D * sy / su),
         dt=dt,
