@@ -9,9 +9,12 @@ are printed).
 * warm ``ipmc walk --preset goswami --slope-deg 3 --drive passive --find-gait --json``
   (numba cache filled; target ≤ 4× the baseline).
 * cold-cache compile time: the same walk and a short ``ipmc swim`` with ``NUMBA_CACHE_DIR``
-  pointed at an empty folder, minus their warm time — for this tree and, in the same run, for
-  an older tree (``--baseline-rev``, default the commit before the start-up work), exported
-  with ``git archive`` into a temporary folder.
+  pointed at an empty folder, minus the warm runs that follow on the cache they filled — for
+  this tree and, in the same run, for an older tree (``--baseline-rev``, default the commit
+  before the start-up work), exported with ``git archive`` into a temporary folder. The two
+  trees alternate (one pair per ``--cold-repeat``), wall and CPU time (user + system) are both
+  printed, and the ratio is the median of the pairs' ratios: this machine's speed drifts by up
+  to 2× over minutes, which a ratio of two separate medians would take for a difference.
 * "warm" means as after an install: the numba cache filled *and* the bytecode written (the
   untimed first run of each tree writes ``__pycache__`` even under
   ``PYTHONDONTWRITEBYTECODE``; ``--no-write-bytecode`` keeps the caller's setting, so a tree
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -67,14 +71,21 @@ def stats(xs: list[float]) -> str:
     return f"median {statistics.median(xs):6.3f} s  (min {min(xs):.3f}, max {max(xs):.3f}, n={len(xs)})"
 
 
-def cold_compile(src: Path, warm: dict[str, float], repeat: int) -> list[float]:
-    """Cold-cache compile time [s] of the walk + swim commands (cold minus warm wall time)."""
-    out = []
-    for _ in range(repeat):
-        with tempfile.TemporaryDirectory(prefix="ipmc-cold-") as cache:
-            cold = run(WALK, src, cache) + run(SWIM, src, cache)
-        out.append(cold - warm["walk"] - warm["swim"])
-    return out
+def _timed(cmd: list[str], src: Path, cache: str) -> tuple[float, float]:
+    """(wall, CPU) [s] of one process; CPU is its user + system time."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    wall = run(cmd, src, cache)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def cold_compile(src: Path) -> tuple[float, float]:
+    """Compile time (wall, CPU) [s] of the walk + swim commands: their cold-cache runs minus
+    the warm runs that follow on the cache the cold ones filled."""
+    with tempfile.TemporaryDirectory(prefix="ipmc-cold-") as cache:
+        cold = [_timed(c, src, cache) for c in (WALK, SWIM)]
+        warm = [_timed(c, src, cache) for c in (WALK, SWIM)]
+    return tuple(sum(c[k] for c in cold) - sum(w[k] for w in warm) for k in (0, 1))
 
 
 def main(
@@ -132,21 +143,34 @@ def _main(repeat, cold_repeat, baseline_rev, warm_rev, old_src: Path | None) -> 
         )
         result["walk_old_ratio"] = med["walk_old"] / base
     if cold_repeat > 0:
-        ours = cold_compile(src, med, cold_repeat)
-        print(f"cold compile, this tree                {stats(ours)}")
-        result["cold_compile_s"] = statistics.median(ours)
+        trees = {"this tree": src}
+        tmp = tempfile.TemporaryDirectory(prefix="ipmc-base-")
         if baseline_rev:
-            with tempfile.TemporaryDirectory(prefix="ipmc-base-") as tmp:
-                old_src = export_tree(baseline_rev, Path(tmp))
-                if old_src is not None:
-                    run(WALK, old_src, fill=True)
-                    run(SWIM, old_src, fill=True)
-                    old_warm = {"walk": run(WALK, old_src), "swim": run(SWIM, old_src)}
-                    old = cold_compile(old_src, old_warm, cold_repeat)
-                    print(f"cold compile, {baseline_rev:24s} {stats(old)}")
-                    ratio = statistics.median(ours) / statistics.median(old)
-                    print(f"ratio cold compile this / {baseline_rev}: {ratio:5.2f}× (target ≤ 0.5)")
-                    result["cold_compile_ratio"] = ratio
+            old_src = export_tree(baseline_rev, Path(tmp.name))
+            if old_src is not None:
+                run(WALK, old_src, fill=True)  # bytecode of the old tree
+                run(SWIM, old_src, fill=True)
+                trees[baseline_rev] = old_src
+        comp: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}
+        for _ in range(cold_repeat):  # interleaved pairs
+            for name, tree in trees.items():
+                comp[name].append(cold_compile(tree))
+        tmp.cleanup()
+        for name, v in comp.items():
+            wall, cpu = [x[0] for x in v], [x[1] for x in v]
+            print(f"cold compile, {name:24s} wall {stats(wall)}")
+            print(f"{'':38s} CPU  {stats(cpu)}")
+        result["cold_compile_s"] = statistics.median(x[0] for x in comp["this tree"])
+        if len(trees) == 2:
+            for k, unit in ((0, "wall"), (1, "CPU")):
+                r = [
+                    a[k] / b[k] for a, b in zip(comp["this tree"], comp[baseline_rev], strict=True)
+                ]
+                print(
+                    f"ratio cold compile this / {baseline_rev} ({unit}): median of pairs "
+                    f"{statistics.median(r):5.2f}× (range {min(r):.2f}–{max(r):.2f}; target ≤ 0.5)"
+                )
+                result[f"cold_compile_ratio_{unit.lower()}"] = statistics.median(r)
     return result
 
 
