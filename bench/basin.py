@@ -65,7 +65,9 @@ print(json.dumps(out))
 
 
 def _strides(src: Path, n: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(src))
+    # one core: BLAS and numba threads pinned (an idle BLAS thread spinning would add CPU time)
+    pin = {k: "1" for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    env = dict(os.environ, PYTHONPATH=str(src), NUMBA_NUM_THREADS="1", **pin)
     proc = subprocess.run(
         [sys.executable, "-c", _STRIDES, str(n)], env=env, capture_output=True, text=True
     )
