@@ -6,6 +6,10 @@ input through every mode in one call, in the regressor), so a simulation costs O
 Python loop over samples; of a complex-conjugate pair only one mode is filtered (the other is
 its conjugate).
 When ``V`` is badly conditioned (near-defective ``A``) a plain state recursion is used instead.
+A short record at low order (one block, ``N·m·n³ ≤`` :data:`DIRECT_REGRESSOR_WORK`) gets its
+regressor from the state recursion itself, compiled
+(:func:`ipmc.identify._kernels.regressor_direct`): there the eigendecomposition and the NumPy
+calls of the modal form cost more than the arithmetic.
 The simulator itself lives in :mod:`ipmc._lti` (level 0, shared with the actuator models);
 :func:`dsim` is re-exported here.
 
