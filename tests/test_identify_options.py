@@ -334,3 +334,14 @@ def test_short_head_rule_and_the_reasons_texts():
     assert str(err.value).endswith(
         "every model had a pole on the negative real axis): check that the input excites the system"
     )
+
+
+def test_length_mismatch_names_both_lengths_and_no_reflection_is_not_reported():
+    u, y = _second_order(n=400)
+    with pytest.raises(DataError, match="u has 400 samples but y has 399; they must be equal"):
+        n4sid(u, y[:399], 1.0, order=2, horizon=6)
+    # enforce_stability=True on a stable plant (poles |λ| = 0.837): nothing reflected, and
+    # the reason says nothing about reflection
+    res = n4sid(u, y, 1.0, order=2, horizon=6, enforce_stability=True)
+    assert res.reflected_poles == 0 and res.stability_enforced
+    assert res.order_reason == "order 2 given"

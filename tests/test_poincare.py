@@ -396,13 +396,12 @@ class _PerPoint:
 
 def test_basin_through_the_sweep_engine_matches_serial(tmp_path):
     # q1⁺ = 1.5 q1 + u, |u| ≤ 0.5 under LQR: recoverable iff |q1| < b·u_max/(a − 1) = 1
-    m = LinearReturnMap(np.diag([1.5, 0.5]), np.array([[1.0], [0.0]]), fall_radius=5.0)
-    K, _, _ = dlqr(m.Phi, m.Gamma, np.eye(2), 1.0)
-    ctrl = LinearFeedback(K=K, q_star=[0, 0], u_star=0.0, u_min=-0.5, u_max=0.5)
-    kw = dict(q_star=[0, 0], half_width=(1.9, 1.0), n_steps=80, tol=1e-6)
+    from _closed_form_basin import KW as kw
+    from _closed_form_basin import XS, closed_form_case
+
+    m, ctrl = closed_form_case()
     serial = basin(m, ctrl, (0, 1), (9, 5), **kw)
-    xs = np.linspace(-1.9, 1.9, 9)
-    assert serial.converged[:, 2].tolist() == (np.abs(xs) < 1.0).tolist()
+    assert serial.converged[:, 2].tolist() == (np.abs(XS) < 1.0).tolist()
     store = tmp_path / "b.sqlite"
     par = basin(m, ctrl, (0, 1), (9, 5), executor="processes", workers=2, store=store, **kw)
     for a in ("converged", "fell", "steps"):

@@ -133,6 +133,24 @@ def gather_lower(K: np.ndarray, lag: np.ndarray, chan: np.ndarray) -> np.ndarray
     return G
 
 
+@njit(cache=True, inline="always")
+def _emit_and_step(A, C, x, xn, Phi, N, t, c):
+    """``Phi[q·N + t, c] = (C x)_q`` for every output q, then ``x ← A x`` (``xn`` scratch)."""
+    n = x.shape[0]
+    for q in range(C.shape[0]):
+        acc = 0.0
+        for r in range(n):
+            acc += C[q, r] * x[r]
+        Phi[q * N + t, c] = acc
+    for r in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += A[r, j] * x[j]
+        xn[r] = acc
+    for r in range(n):
+        x[r] = xn[r]
+
+
 @njit(cache=True)
 def regressor_direct(
     A: np.ndarray, C: np.ndarray, u: np.ndarray, feedthrough: bool, with_x0: bool
@@ -165,20 +183,8 @@ def regressor_direct(
         for col in range(n):  # the simulation driven through state ``col``
             for r in range(n):
                 x[r] = 0.0
-            c = i * n + col
             for t in range(N):
-                for q in range(p):
-                    acc = 0.0
-                    for r in range(n):
-                        acc += C[q, r] * x[r]
-                    Phi[q * N + t, c] = acc
-                for r in range(n):
-                    acc = 0.0
-                    for j in range(n):
-                        acc += A[r, j] * x[j]
-                    xn[r] = acc
-                for r in range(n):
-                    x[r] = xn[r]
+                _emit_and_step(A, C, x, xn, Phi, N, t, i * n + col)
                 x[col] += u[t, i]
     if feedthrough:
         for i in range(m):
@@ -196,16 +202,5 @@ def regressor_direct(
                     big = max(big, abs(x[r]))
                 if big < 1e-300:
                     break
-                for q in range(p):
-                    acc = 0.0
-                    for r in range(n):
-                        acc += C[q, r] * x[r]
-                    Phi[q * N + t, o + col] = acc
-                for r in range(n):
-                    acc = 0.0
-                    for j in range(n):
-                        acc += A[r, j] * x[j]
-                    xn[r] = acc
-                for r in range(n):
-                    x[r] = xn[r]
+                _emit_and_step(A, C, x, xn, Phi, N, t, o + col)
     return Phi
