@@ -250,7 +250,9 @@ def test_resume_property_each_point_computed_once(first_mask, second_full):
 
 def test_interrupted_cli_sweep_resumes_without_recomputing(tmp_path, monkeypatch):
     """SIGINT (Ctrl-C) to a running `ipmc sweep run`, then resume: nothing finished is redone."""
-    n = 40
+    # 160 points of 50 ms on 2 workers: ≈ 4 s of sweep, so that the interrupt sent once 6 rows
+    # are stored lands mid-sweep (with 40 points a fast start-up let the sweep finish first)
+    n = 160
     cfg = _write_config(
         tmp_path / "slow.toml",
         f"""
