@@ -241,3 +241,48 @@ def check_steps(n_steps: int, max_steps: int, *, what: str, hint: str) -> int:
             f"({hint}, or raise max_steps)"
         )
     return max_steps
+
+
+def deprecated_init_argument(
+    cls: type, name: str, to_fields: Callable[[object], dict], message: str
+) -> None:
+    """Let ``cls(name=value, ...)`` keep working for one release of a frozen dataclass.
+
+    The old keyword warns (``DeprecationWarning`` with ``message``), is converted by
+    ``to_fields(value)`` into the new fields (which an explicit field argument overrides), and
+    the value itself is kept on the instance as ``_<name>`` (a slot or field the class
+    defines). ``cls.__init__``'s signature and docstring stay those of the dataclass.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass, field
+    >>> @dataclass(frozen=True)
+    ... class R:
+    ...     total: float
+    ...     _parts: object = field(default=None, repr=False)
+    >>> deprecated_init_argument(R, "parts", lambda p: {"total": float(sum(p))}, "use total")
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as w:
+    ...     warnings.simplefilter("always")
+    ...     r = R(parts=[1, 2])
+    >>> r.total, r._parts, w[0].category.__name__
+    (3.0, [1, 2], 'DeprecationWarning')
+    """
+    import inspect
+    import warnings
+
+    init = cls.__init__
+
+    def __init__(self, *args: object, **fields: object) -> None:
+        old = fields.pop(name, None)
+        if old is not None:
+            warnings.warn(message, DeprecationWarning, stacklevel=2)
+            for key, value in to_fields(old).items():
+                fields.setdefault(key, value)
+        init(self, *args, **fields)
+        if old is not None:
+            object.__setattr__(self, f"_{name}", old)
+
+    __init__.__doc__ = init.__doc__
+    __init__.__signature__ = inspect.signature(init)  # the fields, as documented
+    cls.__init__ = __init__

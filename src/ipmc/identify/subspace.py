@@ -42,10 +42,8 @@ Unstable poles are kept unless ``enforce_stability=True`` (as MATLAB's ``n4sid``
 from __future__ import annotations
 
 import functools
-import inspect
 import logging
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import control
@@ -54,7 +52,7 @@ import scipy.fft as sfft
 import scipy.linalg as sla
 from scipy.linalg import lapack
 
-from ipmc._validate import check_int, check_positive, check_range
+from ipmc._validate import check_int, check_positive, check_range, deprecated_init_argument
 from ipmc.errors import DataError, IdentificationError, ParameterError
 from ipmc.identify import _sim
 from ipmc.identify.metrics import fit_percent as _fit_percent
@@ -234,28 +232,17 @@ class SubspaceResult:
         }
 
 
-_dataclass_init = SubspaceResult.__init__
-
-
-def _init_with_model(self, *, model: object = None, **fields: object) -> None:
-    # one release of the old constructor argument ``model=`` (a control.StateSpace)
-    if model is not None:
-        warnings.warn(
-            "SubspaceResult(model=...) is deprecated and will be removed in the next release; "
-            "pass matrices=(A, B, C, D) and dt (n4sid builds its results itself)",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        fields.setdefault("matrices", tuple(np.asarray(M, float) for M in control.ssdata(model)))
-        fields.setdefault("dt", float(model.dt))
-    _dataclass_init(self, **fields)
-    if model is not None:
-        object.__setattr__(self, "_model", model)
-
-
-_init_with_model.__doc__ = _dataclass_init.__doc__
-_init_with_model.__signature__ = inspect.signature(_dataclass_init)  # the fields, as documented
-SubspaceResult.__init__ = _init_with_model
+# one release of the old constructor argument ``model=`` (a control.StateSpace)
+deprecated_init_argument(
+    SubspaceResult,
+    "model",
+    lambda model: {
+        "matrices": tuple(np.asarray(M, float) for M in control.ssdata(model)),
+        "dt": float(model.dt),
+    },
+    "SubspaceResult(model=...) is deprecated and will be removed in the next release; "
+    "pass matrices=(A, B, C, D) and dt (n4sid builds its results itself)",
+)
 
 
 def _as_2d(name: str, x: object) -> np.ndarray:

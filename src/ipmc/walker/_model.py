@@ -10,15 +10,13 @@ raw tuple into a :class:`WalkResult`.
 
 from __future__ import annotations
 
-import inspect
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ipmc._validate import as_1d, check_int, check_positive
+from ipmc._validate import as_1d, check_int, check_positive, deprecated_init_argument
 from ipmc.errors import ParameterError
 from ipmc.walker import dynamics as dyn
 from ipmc.walker.coupling import Coupling, build_coupling
@@ -363,27 +361,14 @@ def _skipna_mean(x: np.ndarray) -> float:
     return _skipna_sum(x) / count if count else float("nan")
 
 
-_dataclass_init = WalkResult.__init__
-
-
-def _init_with_steps(self, *, steps: pd.DataFrame | None = None, **fields: object) -> None:
-    # one release of the old constructor argument ``steps=`` (the per-step DataFrame)
-    if steps is not None:
-        warnings.warn(
-            "WalkResult(steps=...) is deprecated and will be removed in the next release; pass "
-            "step_table, the (n_steps, len(dynamics.STEP_COLS)) array (steps is built from it)",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        fields.setdefault("step_table", steps[list(dyn.STEP_COLS)].to_numpy(dtype=float))
-    _dataclass_init(self, **fields)
-    if steps is not None:
-        object.__setattr__(self, "_steps", steps)
-
-
-_init_with_steps.__doc__ = _dataclass_init.__doc__
-_init_with_steps.__signature__ = inspect.signature(_dataclass_init)  # the fields, as documented
-WalkResult.__init__ = _init_with_steps
+# one release of the old constructor argument ``steps=`` (the per-step DataFrame)
+deprecated_init_argument(
+    WalkResult,
+    "steps",
+    lambda steps: {"step_table": steps[list(dyn.STEP_COLS)].to_numpy(dtype=float)},
+    "WalkResult(steps=...) is deprecated and will be removed in the next release; pass "
+    "step_table, the (n_steps, len(dynamics.STEP_COLS)) array (steps is built from it)",
+)
 
 
 def initial_state(model: Model, x0: object) -> tuple[np.ndarray, float]:
