@@ -11,6 +11,7 @@ import json
 import pandas as pd
 import pytest
 
+from _cli_inprocess import cli as _cli
 from ipmc.actuator import IonModel, LinearActuator, get_ion, load_ion, mix
 from ipmc.errors import DataError
 
@@ -91,18 +92,6 @@ def test_ion_file_validation_names_file_key_and_problem(tmp_path, edit, key, pro
 def test_missing_ion_path_is_a_data_error(tmp_path):
     with pytest.raises(DataError, match="does not exist"):
         get_ion(str(tmp_path / "nope.toml"))
-
-
-def _cli(args, capsys):
-    from ipmc.cli import main
-
-    try:
-        main(args)
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_measured_film_from_two_csv_files_drives_every_robot(tmp_path, capsys):

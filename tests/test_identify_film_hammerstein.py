@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 import scipy.signal as sps
 
+from _cli_inprocess import cli as _cli
 from ipmc.actuator import IonModel, load_ion
 
 pytestmark = pytest.mark.usefixtures("one_blas_thread")
@@ -23,18 +24,6 @@ pytestmark = pytest.mark.usefixtures("one_blas_thread")
 TRUE = IonModel.from_parameters(
     "film_true", time_scale=1.6, gain=1.15, decay_free_fraction=0.25, resistance_scale=1.5
 )
-
-
-def _cli(args, capsys):
-    from ipmc.cli import main
-
-    try:
-        main(args)
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def _true_step(volts: float, nonlinearity, duration_s: float = 5.0, dt_s: float = 1e-3):

@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 import scipy.signal as sps
 
+from _cli_inprocess import cli as _cli
 from ipmc.errors import DataError
 from ipmc.identify import IOData, _sim, load_model, load_table, n4sid, prbs, save_model
 
@@ -203,18 +204,6 @@ def test_load_model_validation(tmp_path):
             load_model(q)
         except DataError as exc:
             assert f"bad{k}.json" in str(exc)
-
-
-def _cli(args, capsys):
-    from ipmc.cli import main
-
-    try:
-        main(args)
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.mark.parametrize("case", ["order1", "order2", "gain"])
