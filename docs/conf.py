@@ -4,7 +4,7 @@ numpydoc docstrings of every public ``__all__``, and the examples/ gallery (sphi
 Build (warnings are errors, as in CI)::
 
     python -m pip install -e ".[docs]"
-    IPMC_EXAMPLES_QUICK=1 python -m sphinx -W --keep-going -b html docs docs/_build/html
+    IPMC_EXAMPLES_QUICK=1 python -m sphinx -j 2 -W --keep-going -b html docs docs/_build/html
 """
 
 from __future__ import annotations
@@ -64,6 +64,30 @@ sphinx_gallery_conf = {
 
 html_theme = "furo"
 html_title = f"ipmc {release}"
+# the sidebar lists the guides, the module pages of the reference and the gallery, not the page
+# of every public object (depth 3): furo renders the whole navigation tree into every page, so
+# with one page per object it cost 0.2 s a page, half of the build
+NAVIGATION_DEPTH = 2
+
+
+def _shallow_navigation(app, pagename, templatename, context, doctree) -> None:
+    """Cap the depth of the ``toctree`` furo renders into each page's sidebar."""
+    toctree = context.get("toctree")
+    if toctree is None:
+        return
+
+    def shallow(**kwargs):
+        depth = kwargs.get("maxdepth", -1)
+        kwargs["maxdepth"] = NAVIGATION_DEPTH if depth < 1 else min(depth, NAVIGATION_DEPTH)
+        return toctree(**kwargs)
+
+    context["toctree"] = shallow
+
+
+def setup(app) -> None:
+    # before furo's own html-page-context handler (priority 500), which reads ``toctree``
+    app.connect("html-page-context", _shallow_navigation, priority=400)
+
 
 write_api_pages(HERE / "api")
 for _name in PUBLIC_MODULES:

@@ -2,7 +2,7 @@
 
 Run after building the site (``.ci/run`` does both)::
 
-    IPMC_EXAMPLES_QUICK=1 python -m sphinx -W --keep-going -b html docs docs/_build/html
+    IPMC_EXAMPLES_QUICK=1 python -m sphinx -j 2 -W --keep-going -b html docs docs/_build/html
     python -m pytest -m docs tests/test_docs_site.py
 
 These tests are marked ``docs`` (deselected by the default run, which does not build the site).

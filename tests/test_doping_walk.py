@@ -19,7 +19,6 @@ import pytest
 from ipmc.actuator import LinearActuator
 from ipmc.errors import ParameterError
 from ipmc.figures.doping_walk import CSV_COLUMNS, chapter_claims, doping_walk_table
-from ipmc.figures.registry import FigureContext, run_figures
 from ipmc.walker import SquareWave, WalkerParams, simulate_walk
 from ipmc.walker.doping_sweep import walk_point
 
@@ -148,10 +147,11 @@ def test_sweep_table_same_on_processes_as_serial(tmp_path):
     assert len(a) == 6 and set(a["status"]) <= {"ok", "fell"}
 
 
-def test_fig8_17_quick(tmp_path):
-    rec = run_figures(FigureContext(out_dir=tmp_path, quick=True), only=["fig8_17"])[0]
+def test_fig8_17_quick(quick_report, quick_record):
+    # the figure of the shared ``reproduce --quick`` run (conftest.py)
+    rec = quick_record("fig8_17")
     assert rec.ok, rec.error
-    df = pd.read_csv(tmp_path / "fig8_17.csv")
+    df = pd.read_csv(quick_report / "fig8_17.csv")
     assert list(df.columns) == CSV_COLUMNS
     # every walk is kept, fallen or not: 3 ions × 2 masses × 13 frequencies
     assert len(df) == 3 * 2 * 13
@@ -184,8 +184,8 @@ def test_fig8_17_quick(tmp_path):
     assert numbers["claims"]["na_more_power"] is True
     assert rec.verdict in ("reproduced qualitatively", "differs")
     assert "Fallen walks are marked" in rec.note
-    assert (tmp_path / "fig8_17.png").stat().st_size > 10_000
-    walks = pd.read_csv(tmp_path / "fig8_17_walks.csv")
+    assert (quick_report / "fig8_17.png").stat().st_size > 10_000
+    walks = pd.read_csv(quick_report / "fig8_17_walks.csv")
     assert {"fall_reason", "n_steps", "entrained", "status", "started_on"} <= set(walks.columns)
 
 

@@ -118,19 +118,16 @@ def test_large_deformation_map():
 # -- figures -------------------------------------------------------------------------------
 
 
-def test_fig8_08_and_fig8_09_quick(tmp_path):
-    import ipmc.figures.identify  # noqa: F401 - registers the producers
-    from ipmc.figures.registry import REGISTRY, FigureContext, run_one
-
-    ctx = FigureContext(out_dir=tmp_path, quick=True, seed=0)
-    rec8 = run_one(REGISTRY["fig8_08"], ctx)
-    rec9 = run_one(REGISTRY["fig8_09"], ctx)
+def test_fig8_08_and_fig8_09_quick(quick_report, quick_record):
+    # the figures of the shared ``reproduce --quick`` run (conftest.py; its default seed, 0)
+    rec8 = quick_record("fig8_08")
+    rec9 = quick_record("fig8_09")
     assert rec8.ok and rec9.ok, (rec8.error, rec9.error)
-    d8 = pd.read_csv(tmp_path / "fig8_08.csv")
+    d8 = pd.read_csv(quick_report / "fig8_08.csv")
     assert list(d8.columns) == ["time_s", "measured_m", "identified_m", "chapter_m"]
-    d9 = pd.read_csv(tmp_path / "fig8_09.csv")
+    d9 = pd.read_csv(quick_report / "fig8_09.csv")
     assert list(d9.columns) == ["time_s", "measured_m", "lti_m", "hammerstein_m"]
-    assert (tmp_path / "fig8_09_map.csv").exists()
+    assert (quick_report / "fig8_09_map.csv").exists()
     n8 = rec8.numbers
     assert n8["fit_percent_vs_noise_free"] > 98.5  # measured 99.5 % (quick, seed 0)
     assert n8["relative_degree_P2_identified"] == 1 and n8["relative_degree_P2_trimmed"] == 2

@@ -1,8 +1,9 @@
 """``ipmc reproduce --quick`` end to end, and its report opened in a real browser.
 
-The report is built once per test session (it takes a minute or two) and shared. The browser
-test drives Debian's headless Chromium through selenium and is skipped, with the reason, where
-Chromium, its driver or selenium is absent (``.ci/run`` installs them).
+The report is built once per test session by the ``quick_report`` fixture (conftest.py) and
+shared with the figure tests of every topic. The browser test drives Debian's headless Chromium
+through selenium and is skipped, with the reason, where Chromium, its driver or selenium is
+absent (``.ci/run`` installs them).
 """
 
 from __future__ import annotations
@@ -10,7 +11,6 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -20,19 +20,6 @@ from ipmc.figures import load_all
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMEDRIVER = Path("/usr/bin/chromedriver")
-
-
-@pytest.fixture(scope="session")
-def quick_report(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("ipmc-out")
-    proc = subprocess.run(
-        [sys.executable, "-m", "ipmc", "reproduce", "--quick", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    return out
 
 
 def test_quick_reproduce_writes_every_figure(quick_report):

@@ -428,25 +428,22 @@ def test_result_tables(chapter_runs):
 
 
 @needs_jit
-def test_figures_quick(tmp_path):
-    import ipmc.figures.swimmer  # noqa: F401
-    from ipmc.figures.registry import REGISTRY, FigureContext, run_one
-
-    ctx = FigureContext(out_dir=tmp_path, quick=True, workers=1)
-    rec = run_one(REGISTRY["fig8_19"], ctx)
+def test_figures_quick(quick_report, quick_record):
+    # the figures of the shared ``reproduce --quick`` run (conftest.py)
+    rec = quick_record("fig8_19")
     assert rec.ok, rec.error
-    df = pd.read_csv(tmp_path / "fig8_19.csv")
+    df = pd.read_csv(quick_report / "fig8_19.csv")
     assert list(df.columns) == ["time_s", "head_x_m", "head_y_m", "joint1_rad", "joint2_rad",
                                 "v1_v", "v2_v"]  # fmt: skip
     assert rec.numbers["head_first"] and rec.numbers["speed_mm_per_s"] > 1.0
-    rec = run_one(REGISTRY["fig8_21"], ctx)
+    rec = quick_record("fig8_21")
     assert rec.ok, rec.error
-    df = pd.read_csv(tmp_path / "fig8_21.csv")
+    df = pd.read_csv(quick_report / "fig8_21.csv")
     assert set(df["ion"]) == {"Na", "Cs", "TEA"}
     assert {"frequency_hz", "speed_m_per_s", "power_w", "energy_per_distance_j_per_m"} <= set(df)
     assert rec.numbers["speed_order_na_cs_tea"] and rec.numbers["power_order_na_cs_tea"]
     assert rec.numbers["low_power_region_only_tea"]
-    rec = run_one(REGISTRY["fig_swimmer_purcell"], ctx)
+    rec = quick_record("fig_swimmer_purcell")
     assert rec.ok, rec.error
     assert rec.numbers["ratio_at_smallest_amplitude"] == pytest.approx(1.0, abs=1e-4)
     assert rec.numbers["max_abs_in_phase_m"] < 1e-12

@@ -182,23 +182,20 @@ def test_make_map_errors():
         design_feedback(chapter_experimental_map(), u_limits=(-4.0, 3.0))
 
 
-def test_figures_quick(tmp_path):
-    import ipmc.figures.poincare  # noqa: F401
-    from ipmc.figures.registry import REGISTRY, FigureContext, run_one
-
-    ctx = FigureContext(out_dir=tmp_path, quick=True)
-    rec = run_one(REGISTRY["fig8_16"], ctx)
-    assert rec.ok, rec.error
+def test_figures_quick(quick_report, quick_record):
+    # the figures of the shared ``reproduce --quick`` run (conftest.py)
     import pandas as pd
 
-    df = pd.read_csv(tmp_path / "fig8_16.csv")
+    rec = quick_record("fig8_16")
+    assert rec.ok, rec.error
+    df = pd.read_csv(quick_report / "fig8_16.csv")
     assert list(df.columns[:4]) == ["step", "dq1_open", "dq1_lqr", "voltage_lqr_v"]
     n = rec.numbers
     assert 0 <= n["steps_to_converge_lqr"] < n["steps_to_converge_open"]
     assert n["closed_loop_spectral_radius"] < n["open_loop_spectral_radius"]
-    rec = run_one(REGISTRY["fig_basin"], ctx)
+    rec = quick_record("fig_basin")
     assert rec.ok, rec.error
-    db = pd.read_csv(tmp_path / "fig_basin.csv")
+    db = pd.read_csv(quick_report / "fig_basin.csv")
     cols = {"slice", "d_i", "d_j", "converged_open", "converged_controllable", "converged_lqr"}
     assert cols | {"converged_gated_lqr", "converged_mpc"} <= set(db.columns)
     n = rec.numbers
