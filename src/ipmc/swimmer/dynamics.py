@@ -30,7 +30,8 @@ work ``∫ τ_act φ̇``, joint damping loss ``∫ c φ̇²``, fluid work ``∫ 
 
 The inner loops are compiled with numba (``cache=True``) — a fixed-step RK4 (the shared step
 of :mod:`ipmc._rk4`) over the whole run costs a few microseconds per step. The kernel's
-parameters travel as one named tuple, :class:`KernelPack`. Set numba's own
+parameters are one named tuple, :class:`KernelPack`, that travels into compiled code in the
+five-array form of :func:`kernel_args`. Set numba's own
 ``NUMBA_DISABLE_JIT=1`` to run the identical code in pure Python (coverage, debugging); the
 former ``IPMC_NO_NUMBA=1`` still works for one release, with a ``DeprecationWarning``.
 """
@@ -40,7 +41,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -56,6 +57,7 @@ from ipmc.swimmer.params import SwimmerParams
 
 __all__ = [
     "KernelPack",
+    "kernel_args",
     "SwimmerModel",
     "build_model",
     "resolve_ions",
@@ -112,6 +114,43 @@ class KernelPack(NamedTuple):
 
 
 N_ACC = 4  # accumulators: actuator work, damping loss, fluid work, electrical energy
+
+
+def kernel_args(pk: KernelPack) -> tuple:
+    """The compiled kernel's form of ``pk``: five arrays instead of seventeen.
+
+    ``(inertial, links, gauss, joints, Zin, Zout)`` with ``links`` (7, n) the rows L, mu,
+    am, cdn, cft, cn, ct; ``gauss`` (2, G) xg, wg; ``joints`` (4, n − 1) kj, cj, Dt, Di;
+    ``Zin = [Az | Bz]`` (nz, nz + n − 1) and ``Zout = [Ct; Ci]`` (2(n − 1), nz). Every
+    compiled call that carries the parameters lowers each array's fields and reference
+    count; with seventeen arrays that was most of the swimmer's compile time.
+
+    Parameters
+    ----------
+    pk : KernelPack
+        The model's parameters (SI units).
+
+    Returns
+    -------
+    tuple
+        ``(inertial, links, gauss, joints, Zin, Zout)`` as above, C-contiguous float arrays.
+
+    Examples
+    --------
+    >>> k = kernel_args(build_model(SwimmerParams.chapter()).pack)
+    >>> k[0], k[1].shape, k[3].shape
+    (True, (7, 3), (4, 2))
+    """
+    links = np.vstack([pk.L, pk.mu, pk.am, pk.cdn, pk.cft, pk.cn, pk.ct])
+    joints = np.vstack([pk.kj, pk.cj, pk.Dt, pk.Di])
+    return (
+        bool(pk.inertial),
+        np.ascontiguousarray(links),
+        np.ascontiguousarray(np.vstack([pk.xg, pk.wg])),
+        np.ascontiguousarray(joints),
+        np.ascontiguousarray(np.hstack([pk.Az, pk.Bz])),
+        np.ascontiguousarray(np.vstack([pk.Ct, pk.Ci])),
+    )
 
 
 # --------------------------------------------------------------------------- compiled kernel
@@ -198,17 +237,28 @@ def _assemble(inertial, y, co, si, L, mu, am, cn, ct, xg, wg, A, J0, J1):
 
 
 @_njit
-def _rhs(y, v, pk, dy, qd, ws):
-    """dy = f(y, v) and q̇ for joint voltages ``v`` [V]; ``pk`` a :class:`KernelPack`, ``ws``
-    scratch of :func:`_ws_size` floats."""
-    inertial = pk.inertial
-    L, mu, am, cdn, cft, cn, ct = pk.L, pk.mu, pk.am, pk.cdn, pk.cft, pk.cn, pk.ct
-    xg, wg, kj, cj = pk.xg, pk.wg, pk.kj, pk.cj
-    Az, Bz, Ct, Dt, Ci, Di = pk.Az, pk.Bz, pk.Ct, pk.Dt, pk.Ci, pk.Di
+def _rhs(y, v, sp, dy):
+    """dy = f(y, v) for joint voltages ``v`` [V], in the stage form ``rhs(y, u, pack, dy)``
+    of :func:`ipmc._rk4.make_rk4_step`: ``sp = (kernel, qd, ws)`` with ``kernel`` the
+    :func:`kernel_args` of a :class:`KernelPack`, q̇ written into ``qd`` and ``ws`` scratch of
+    :func:`_ws_size` floats."""
+    kp, qd, ws = sp
+    inertial, links, gauss, joints, Zin, Zout = kp
+    L, mu, am, cdn, cft, cn, ct = (
+        links[0],
+        links[1],
+        links[2],
+        links[3],
+        links[4],
+        links[5],
+        links[6],
+    )
+    xg, wg = gauss[0], gauss[1]
+    kj, cj, Dt, Di = joints[0], joints[1], joints[2], joints[3]
     nl = L.size
     nq = nl + 2
     nj = nl - 1
-    nz = Az.shape[0]
+    nz = Zin.shape[0]
     oz = 2 * nq if inertial else nq
     oa = oz + nz
     # scratch views into the caller's workspace (no allocation per call)
@@ -229,7 +279,7 @@ def _rhs(y, v, pk, dy, qd, ws):
     for j in range(nj):
         s = Dt[j] * v[j]
         for k in range(nz):
-            s += Ct[j, k] * y[oz + k]
+            s += Zout[j, k] * y[oz + k]
         tau[j] = s
     if inertial:
         for k in range(nq):
@@ -312,14 +362,14 @@ def _rhs(y, v, pk, dy, qd, ws):
     for k in range(nz):
         s = 0.0
         for j in range(nj):
-            s += Bz[k, j] * v[j]
+            s += Zin[k, nz + j] * v[j]
         for m in range(nz):
-            s += Az[k, m] * y[oz + m]
+            s += Zin[k, m] * y[oz + m]
         dy[oz + k] = s
     for j in range(nj):
         i_j = Di[j] * v[j]
         for k in range(nz):
-            i_j += Ci[j, k] * y[oz + k]
+            i_j += Zout[nj + j, k] * y[oz + k]
         p_el += v[j] * i_j
     dy[oa] = w_act
     dy[oa + 1] = w_damp
@@ -333,22 +383,18 @@ def _ws_size(nl):
     return 2 * nl + 4 * nq + (nl - 1) + 2 * nq * nq
 
 
-@_njit
-def _rhs_stage(y, v, sp, dy):
-    """The RK4 stage form ``rhs(y, u, pack, dy)`` of :func:`_rhs`: ``sp = (pk, qd, ws)``."""
-    _rhs(y, v, sp[0], dy, sp[1], sp[2])
-
-
-_rk4_step = make_rk4_step(_rhs_stage, jit=_JIT)
+_rk4_step = make_rk4_step(_rhs, jit=_JIT)
 
 
 @_njit
-def _integrate(y0, h, nsteps, stride, V1, Vm, V4, pk):
+def _integrate(y0, h, nsteps, stride, V1, Vm, V4, kp):
     """Fixed-step classical RK4; the voltage is sampled just after t_n, at the midpoint and
     just before t_{n+1}, so that square-wave edges on the grid are integrated exactly.
-    Returns the states and q̇ every ``stride`` steps and the number of valid rows."""
+    ``kp``: the :func:`kernel_args` of the model. Returns the states and q̇ every ``stride``
+    steps and the number of valid rows."""
     ny = y0.size
-    nq = pk.L.size + 2
+    nl = kp[1].shape[1]
+    nq = nl + 2
     nout = nsteps // stride + 1
     Y = np.full((nout, ny), np.nan)
     QD = np.full((nout, nq), np.nan)
@@ -357,19 +403,19 @@ def _integrate(y0, h, nsteps, stride, V1, Vm, V4, pk):
     k1 = np.empty(ny)
     work = np.empty((4, ny))
     qd = np.empty(nq)
-    ws = np.empty(_ws_size(pk.L.size))
-    sp = (pk, qd, ws)
-    _rhs(y, V1[0], pk, k1, qd, ws)
+    ws = np.empty(_ws_size(nl))
+    sp = (kp, qd, ws)
+    _rhs(y, V1[0], sp, k1)
     _copy(Y[0], y)
     _copy(QD[0], qd)
     o = 1
     for n in range(nsteps):
         if n > 0 and n % stride != 0:
-            _rhs(y, V1[n], pk, k1, qd, ws)
+            _rhs(y, V1[n], sp, k1)
         _rk4_step(y, k1, h, Vm[n], V4[n], sp, work, y_new)
         _copy(y, y_new)
         if (n + 1) % stride == 0:
-            _rhs(y, V1[n + 1], pk, k1, qd, ws)
+            _rhs(y, V1[n + 1], sp, k1)
             ok = True
             for k in range(ny):
                 if not math.isfinite(y[k]):
@@ -539,6 +585,10 @@ class SwimmerModel:
     ions: tuple[IonModel, ...]
     pack: KernelPack
     n_act: int
+    kernel: tuple = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kernel", kernel_args(self.pack))
 
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
@@ -572,7 +622,7 @@ class SwimmerModel:
         dy = np.empty(self.state_size)
         qd = np.empty(self.nq)
         ws = np.empty(_ws_size(self.params.n_links))
-        _rhs(np.asarray(y, float), np.asarray(v, float), self.pack, dy, qd, ws)
+        _rhs(np.asarray(y, float), np.asarray(v, float), (self.kernel, qd, ws), dy)
         return dy, qd
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -691,7 +741,7 @@ def build_model(
 
 def integrate(model: SwimmerModel, y0, h, nsteps, stride, V1, Vm, V4):
     """Run the compiled RK4 loop (see :func:`_integrate`)."""
-    return _integrate(y0, h, nsteps, stride, V1, Vm, V4, model.pack)
+    return _integrate(y0, h, nsteps, stride, V1, Vm, V4, model.kernel)
 
 
 def integrate_kinematic(params, fluid, y0, h, nsteps, stride, P, D):
