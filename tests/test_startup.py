@@ -97,6 +97,36 @@ def test_warmup_fills_an_empty_cache_and_later_runs_load_it(tmp_path):
     warm = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
     second = json.loads(warm.stdout)
     assert second["total_s"] < 0.5 * first["total_s"], (first, second)
+    # the cold run compiled its families in parallel processes (this machine has ≥ 2 CPUs);
+    # what they wrote to the cache concurrently is complete: one process loads it all
+    # quickly too
+    seq = subprocess.run(cmd + ["--workers", "1"], env=env, capture_output=True, text=True)
+    third = json.loads(seq.stdout)
+    assert third["n_failed_tasks"] == 0 and third.keys() == first.keys()
+    assert third["total_s"] < 0.5 * first["total_s"], (first, third)
+
+
+def test_parallel_warmup_runs_every_task_of_the_sequential_one():
+    # The families in spawned worker processes report the same tasks, in the same order, as
+    # the list the sequential warm-up runs; the progress callback sees each task once.
+    from ipmc.cli.warmup import FAMILIES, warmup
+
+    expected = [name for make in FAMILIES.values() for name, _ in make()]
+    seen: list[tuple[str, int, int]] = []
+    res = warmup(lambda name, i, n: seen.append((name, i, n)), workers=2)
+    assert res.failed == {}
+    assert list(res.seconds) == expected
+    assert sorted(i for _, i, _ in seen) == list(range(len(expected)))
+    assert sorted(name for name, _, _ in seen) == sorted(expected)
+    assert {n for _, _, n in seen} == {len(expected)}
+
+
+def test_warmup_workers_refused_below_one():
+    from ipmc.cli.warmup import warmup
+    from ipmc.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=r"workers = 0 is outside the allowed range \[1"):
+        warmup(workers=0)
 
 
 # -- a warm walk loads only what it uses ---------------------------------------------------

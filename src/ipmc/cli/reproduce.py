@@ -72,7 +72,7 @@ def reproduce(
     if warm:
         from ipmc.cli.warmup import print_progress, warmup
 
-        res = warmup(print_progress)
+        res = warmup(print_progress, workers=workers)
         for name, message in res.failed.items():
             info(f"[yellow]warning:[/yellow] warm-up task {name} failed: {message}")
     from ipmc.figures.report import write_report, write_summary

@@ -6,7 +6,9 @@ compilation on its first real command. :func:`warmup` runs tiny simulations thro
 *public* API of every numba user — the walker (passive, clocked and state-switched drives,
 both couplings, the stride map), the swimmer (strip theory, Stokes RFT, the prescribed
 stroke) and the identification (``n4sid``'s compiled Gram sums and modal regressor) — so it
-keeps covering every kernel whatever their internals become.
+keeps covering every kernel whatever their internals become. The three families share no
+kernel, so on a machine with more than one CPU they compile in parallel processes (each
+family in one process: tasks of a family reuse each other's kernels).
 """
 
 from __future__ import annotations
@@ -125,39 +127,86 @@ def _identify_tasks() -> list[tuple[str, Callable[[], object]]]:
     return [("identify_n4sid", subspace)]
 
 
-def warmup(progress: Callable[[str, int, int], None] | None = None) -> WarmupResult:
-    """Compile (or load from the cache) every numba kernel of ipmc.
+#: the task families, longest first (cold compile on 2 cores: swimmer ≈ 16 s, walker ≈ 11 s,
+#: identification ≈ 3 s); they share no kernel, so they may compile in parallel processes
+FAMILIES: dict[str, Callable[[], list[tuple[str, Callable[[], object]]]]] = {
+    "swimmer": _swimmer_tasks,
+    "walker": _walker_tasks,
+    "identify": _identify_tasks,
+}
 
-    Parameters
-    ----------
-    progress : callable, optional
-        Called as ``progress(task_name, index, n_tasks)`` before each task.
 
-    Returns
-    -------
-    WarmupResult
-        Seconds per task and the tasks that failed.
-
-    Examples
-    --------
-    >>> r = warmup()  # doctest: +SKIP
-    >>> r.failed  # doctest: +SKIP
-    {}
-    """
-    import os
-
-    tasks = _walker_tasks() + _swimmer_tasks() + _identify_tasks()
+def _run_tasks(
+    tasks: list[tuple[str, Callable[[], object]]],
+    progress: Callable[[str, int, int], None] | None = None,
+    first: int = 0,
+    n_tasks: int = 0,
+) -> tuple[dict[str, float], dict[str, str]]:
     seconds: dict[str, float] = {}
     failed: dict[str, str] = {}
     for i, (name, task) in enumerate(tasks):
         if progress is not None:
-            progress(name, i, len(tasks))
+            progress(name, first + i, n_tasks)
         t0 = time.perf_counter()
         try:
             task()
         except Exception as exc:  # noqa: BLE001 - a warm-up task that fails is reported
             failed[name] = f"{type(exc).__name__}: {exc}".splitlines()[0]
         seconds[name] = time.perf_counter() - t0
+    return seconds, failed
+
+
+def _run_family(family: str) -> tuple[dict[str, float], dict[str, str]]:
+    """One family's tasks in this (worker) process."""
+    return _run_tasks(FAMILIES[family]())
+
+
+def warmup(
+    progress: Callable[[str, int, int], None] | None = None, *, workers: int | None = None
+) -> WarmupResult:
+    """Compile (or load from the cache) every numba kernel of ipmc.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        Called as ``progress(task_name, index, n_tasks)``: before each task when it runs in
+        this process (``workers=1``), as each task family finishes otherwise (``index`` is
+        then the number of tasks done before it).
+    workers : int, optional
+        Processes to compile in (≥ 1; at most one per family, three). None (default): the
+        CPUs this process may use. 1 compiles everything in this process.
+
+    Returns
+    -------
+    WarmupResult
+        Seconds per task and the tasks that failed (a worker process that died fails its
+        family's tasks, with the reason).
+
+    Raises
+    ------
+    ParameterError
+        ``workers`` is not an integer ≥ 1.
+
+    Examples
+    --------
+    >>> r = warmup(workers=1)  # doctest: +SKIP
+    >>> r.failed  # doctest: +SKIP
+    {}
+    """
+    import os
+
+    from ipmc.sweep.executors import default_workers
+
+    if workers is not None:
+        from ipmc._validate import check_int
+
+        workers = check_int("workers", workers, 1)
+    n = min(default_workers() if workers is None else workers, len(FAMILIES))
+    if n == 1:
+        tasks = [t for make in FAMILIES.values() for t in make()]
+        seconds, failed = _run_tasks(tasks, progress, 0, len(tasks))
+    else:
+        seconds, failed = _run_parallel(progress, n)
     return WarmupResult(
         seconds=seconds,
         failed=failed,
@@ -165,9 +214,41 @@ def warmup(progress: Callable[[str, int, int], None] | None = None) -> WarmupRes
     )
 
 
+def _run_parallel(
+    progress: Callable[[str, int, int], None] | None, n_workers: int
+) -> tuple[dict[str, float], dict[str, str]]:
+    """Each family in a worker process (spawned: a clean interpreter, no forked threads)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    names = {fam: [name for name, _ in make()] for fam, make in FAMILIES.items()}
+    n_tasks = sum(len(v) for v in names.values())
+    seconds: dict[str, float] = {}
+    failed: dict[str, str] = {}
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
+        futures = {pool.submit(_run_family, fam): fam for fam in FAMILIES}
+        done = 0
+        for fut in as_completed(futures):
+            fam = futures[fut]
+            try:
+                sec, fail = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a dead worker fails its family
+                why = f"worker process failed: {type(exc).__name__}: {exc}".splitlines()[0]
+                sec, fail = dict.fromkeys(names[fam], 0.0), dict.fromkeys(names[fam], why)
+            if progress is not None:
+                for name in names[fam]:
+                    progress(name, done, n_tasks)
+                    done += 1
+            seconds.update(sec)
+            failed.update(fail)
+    order = [name for fam in FAMILIES for name in names[fam]]
+    return {k: seconds[k] for k in order}, {k: failed[k] for k in order if k in failed}
+
+
 def print_progress(name: str, index: int, n_tasks: int) -> None:
     """The progress line of ``ipmc warmup`` / ``ipmc reproduce`` on stderr."""
-    info(f"warm-up {index + 1}/{n_tasks}: compiling kernels ({name})")
+    info(f"warm-up {index + 1}/{n_tasks}: numba kernels of {name}")
 
 
 def register(app: typer.Typer) -> None:
@@ -177,9 +258,16 @@ def register(app: typer.Typer) -> None:
 def warmup_command(
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress lines on stderr."),
+    workers: int | None = typer.Option(
+        None,
+        "--workers",
+        help="Processes to compile in (≥ 1, at most the CPU count; default: every CPU, at most 3).",
+    ),
 ) -> None:
     """Compile every numba kernel once (cached per install; later runs start fast)."""
-    res = warmup(None if quiet else print_progress)
+    from ipmc.cli._common import resolve_workers
+
+    res = warmup(None if quiet else print_progress, workers=resolve_workers(workers))
     for name, message in res.failed.items():
         info(f"[yellow]warning:[/yellow] warm-up task {name} failed: {message}")
     if json_out:
