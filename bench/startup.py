@@ -144,18 +144,17 @@ def _main(repeat, cold_repeat, baseline_rev, warm_rev, old_src: Path | None) -> 
         result["walk_old_ratio"] = med["walk_old"] / base
     if cold_repeat > 0:
         trees = {"this tree": src}
-        tmp = tempfile.TemporaryDirectory(prefix="ipmc-base-")
-        if baseline_rev:
-            old_src = export_tree(baseline_rev, Path(tmp.name))
-            if old_src is not None:
-                run(WALK, old_src, fill=True)  # bytecode of the old tree
-                run(SWIM, old_src, fill=True)
-                trees[baseline_rev] = old_src
-        comp: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}
-        for _ in range(cold_repeat):  # interleaved pairs
-            for name, tree in trees.items():
-                comp[name].append(cold_compile(tree))
-        tmp.cleanup()
+        with tempfile.TemporaryDirectory(prefix="ipmc-base-") as tmp:
+            if baseline_rev:
+                base_src = export_tree(baseline_rev, Path(tmp))
+                if base_src is not None:
+                    run(WALK, base_src, fill=True)  # bytecode of the old tree
+                    run(SWIM, base_src, fill=True)
+                    trees[baseline_rev] = base_src
+            comp: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}
+            for _ in range(cold_repeat):  # interleaved pairs
+                for name, tree in trees.items():
+                    comp[name].append(cold_compile(tree))
         for name, v in comp.items():
             wall, cpu = [x[0] for x in v], [x[1] for x in v]
             print(f"cold compile, {name:24s} wall {stats(wall)}")

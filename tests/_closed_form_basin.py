@@ -11,8 +11,8 @@ import numpy as np
 from ipmc.poincare import LinearFeedback, LinearReturnMap, dlqr
 
 KW = dict(q_star=[0, 0], half_width=(1.9, 1.0), n_steps=80, tol=1e-6)
-GRID = (9, 5)
-XS = np.linspace(-1.9, 1.9, 9)  # the first axis of the (9, 5) grid
+GRID = (9, 5)  # points per axis of the basin grid
+XS = np.linspace(-1.9, 1.9, GRID[0])  # its first axis
 
 
 def closed_form_case():

@@ -1,4 +1,5 @@
-"""Cheap synthetic point functions for tests/test_walker_design.py (importable by workers).
+"""Cheap synthetic point functions for the design tests (importable by workers), and a
+hand-made score table for the merit tests (:func:`scores`).
 
 ``synthetic`` has a known optimum (``OPTIMUM``) inside the default bounds; every evaluation
 can be logged (one line appended to the file named by IPMC_DESIGN_TEST_LOG) so a test can
@@ -88,3 +89,24 @@ def synthetic_interruptible(
             if sum(1 for _ in fh) >= stop:
                 raise KeyboardInterrupt
     return synthetic(r_hip, n_parallel, n_series, m_leg, m_hip, a, b, r_foot)
+
+
+def scores(**kw: object) -> dict[str, object]:
+    """A design's scores as ``evaluate_design`` reports them, by hand: both ions walk 3
+    stable frequencies, a 0.5 Hz shared band where the first ion is faster and costs more;
+    speed ranges 0.02–0.03 and 0.01–0.03 m/s, mean powers 2 and 1 W; ``kw`` overrides."""
+    base = dict(
+        n_stable_1=3,
+        n_stable_2=3,
+        shared_band_width_hz=0.5,
+        n_shared_band=3,
+        fraction_first_faster=1.0,
+        first_more_power_everywhere=True,
+        speed_min_1_m_per_s=0.02,
+        speed_max_1_m_per_s=0.03,
+        speed_min_2_m_per_s=0.01,
+        speed_max_2_m_per_s=0.03,
+        mean_power_1_w=2.0,
+        mean_power_2_w=1.0,
+    )
+    return {**base, **kw}

@@ -396,24 +396,24 @@ class _PerPoint:
 
 def test_basin_through_the_sweep_engine_matches_serial(tmp_path):
     # q1⁺ = 1.5 q1 + u, |u| ≤ 0.5 under LQR: recoverable iff |q1| < b·u_max/(a − 1) = 1
+    from _closed_form_basin import GRID, XS, closed_form_case
     from _closed_form_basin import KW as kw
-    from _closed_form_basin import XS, closed_form_case
 
     m, ctrl = closed_form_case()
-    serial = basin(m, ctrl, (0, 1), (9, 5), **kw)
+    serial = basin(m, ctrl, (0, 1), GRID, **kw)
     assert serial.converged[:, 2].tolist() == (np.abs(XS) < 1.0).tolist()
     store = tmp_path / "b.sqlite"
-    par = basin(m, ctrl, (0, 1), (9, 5), executor="processes", workers=2, store=store, **kw)
+    par = basin(m, ctrl, (0, 1), GRID, executor="processes", workers=2, store=store, **kw)
     for a in ("converged", "fell", "steps"):
         assert np.array_equal(getattr(par, a), getattr(serial, a))
     # the per-point path (no step_many) gives the same table, and a resumed store too
-    per = basin(_PerPoint(m), ctrl, (0, 1), (9, 5), **kw)
+    per = basin(_PerPoint(m), ctrl, (0, 1), GRID, **kw)
     for a in ("converged", "fell", "steps"):
         assert np.array_equal(getattr(per, a), getattr(serial, a))
-    again = basin(m, ctrl, (0, 1), (9, 5), executor="serial", store=store, **kw)
+    again = basin(m, ctrl, (0, 1), GRID, executor="serial", store=store, **kw)
     assert np.array_equal(again.steps, serial.steps)
     # a store of another basin (other n_steps) is not read as this one
-    other = basin(m, ctrl, (0, 1), (9, 5), executor="serial", store=store, **{**kw, "n_steps": 3})
+    other = basin(m, ctrl, (0, 1), GRID, executor="serial", store=store, **{**kw, "n_steps": 3})
     # in 3 steps only the start at q* itself is within 1e-6
     assert other.converged.sum() == 1 < serial.converged.sum()
 

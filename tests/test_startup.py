@@ -97,7 +97,7 @@ def test_warmup_fills_an_empty_cache_and_later_runs_load_it(tmp_path):
     warm = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
     second = json.loads(warm.stdout)
     assert second["total_s"] < 0.5 * first["total_s"], (first, second)
-    # the cold run compiled its families in parallel processes (this machine has ≥ 2 CPUs);
+    # on a machine with ≥ 2 CPUs the cold run compiled its families in parallel processes;
     # what they wrote to the cache concurrently is complete: one process loads it all
     # quickly too
     seq = subprocess.run(cmd + ["--workers", "1"], env=env, capture_output=True, text=True)

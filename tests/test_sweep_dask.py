@@ -323,16 +323,16 @@ def test_basin_on_dask_equals_serial(cluster, tmp_path):
 
     q1⁺ = 1.5 q1 + u with |u| ≤ 0.5 under LQR is recoverable iff |q1| < 0.5/(1.5 − 1) = 1
     (closed form), the reference for the serial table."""
+    from _closed_form_basin import GRID, XS, closed_form_case
     from _closed_form_basin import KW as kw
-    from _closed_form_basin import XS, closed_form_case
     from ipmc.poincare import basin
 
     c, _ = cluster
     m, ctrl = closed_form_case()
-    serial = basin(m, ctrl, (0, 1), (9, 5), **kw)
+    serial = basin(m, ctrl, (0, 1), GRID, **kw)
     assert serial.converged[:, 2].tolist() == (np.abs(XS) < 1.0).tolist()
     on_dask = basin(
-        m, ctrl, (0, 1), (9, 5), scheduler=c.scheduler_address, store=tmp_path / "b.sqlite", **kw
+        m, ctrl, (0, 1), GRID, scheduler=c.scheduler_address, store=tmp_path / "b.sqlite", **kw
     )
     for a in ("converged", "fell", "steps"):
         assert np.array_equal(getattr(on_dask, a), getattr(serial, a))

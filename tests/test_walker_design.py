@@ -285,42 +285,27 @@ def test_cli_design_walker_small_real_search(tmp_path, capsys):
     assert d.scores["shared_band_width_hz"] == pytest.approx(0.25)
 
 
-def _scores(**kw):
-    base = dict(
-        n_stable_1=3,
-        n_stable_2=3,
-        shared_band_width_hz=0.5,
-        n_shared_band=3,
-        fraction_first_faster=1.0,
-        first_more_power_everywhere=True,
-        speed_min_1_m_per_s=0.02,
-        speed_max_1_m_per_s=0.03,
-        speed_min_2_m_per_s=0.01,
-        speed_max_2_m_per_s=0.03,
-        mean_power_1_w=2.0,
-        mean_power_2_w=1.0,
-    )
-    return {**base, **kw}
-
-
 def test_objectives_rank_as_documented():
     from ipmc.walker.design import _merit
 
     df, n = 0.25, 13
-    ok, feas = _merit(_scores(), "doping", df, n)
+    ok, feas = _merit(_design_points.scores(), "doping", df, n)
     assert feas and ok == pytest.approx(0.5 + 0.5 * df * 6 / 26 + 0.25 * df)
     # a constraint broken: ranked below a feasible band of the same width, not dropped
-    slow, feas2 = _merit(_scores(fraction_first_faster=0.8), "doping", df, n)
+    slow, feas2 = _merit(_design_points.scores(fraction_first_faster=0.8), "doping", df, n)
     assert not feas2 and slow < ok - df
-    cheap, feas3 = _merit(_scores(first_more_power_everywhere=False), "doping", df, n)
+    cheap, feas3 = _merit(_design_points.scores(first_more_power_everywhere=False), "doping", df, n)
     assert not feas3 and cheap < slow
     # the tie-breaker never outweighs one band step
     wider, _ = _merit(
-        _scores(shared_band_width_hz=0.75, n_stable_1=0, n_stable_2=0), "doping", df, n
+        _design_points.scores(shared_band_width_hz=0.75, n_stable_1=0, n_stable_2=0),
+        "doping",
+        df,
+        n,
     )
     assert wider > ok
     # range: log(max/min) of the second ion, feasible when wider than the first's and cheaper
-    r, f = _merit(_scores(), "range", df, n)
+    r, f = _merit(_design_points.scores(), "range", df, n)
     assert f and r == pytest.approx(math.log(3.0) + 0.05 * 0.5 * 6 / 26)
-    r2, f2 = _merit(_scores(mean_power_2_w=3.0), "range", df, n)
+    r2, f2 = _merit(_design_points.scores(mean_power_2_w=3.0), "range", df, n)
     assert not f2 and r2 == pytest.approx(r - 1.0)

@@ -52,17 +52,8 @@ def test_default_bounds_are_a_fifth_to_five_times_the_chapter_values():
 
 
 def _range_scores(**kw):
-    base = dict(
-        n_stable_1=3,
-        n_stable_2=3,
-        speed_min_1_m_per_s=0.01,
-        speed_max_1_m_per_s=0.03,
-        speed_min_2_m_per_s=0.01,
-        speed_max_2_m_per_s=0.03,
-        mean_power_1_w=2.0,
-        mean_power_2_w=1.0,
-    )
-    return {**base, **kw}
+    # equal speed ranges: both ions 0.01–0.03 m/s (max/min = 3)
+    return _design_points.scores(**{"speed_min_1_m_per_s": 0.01, **kw})
 
 
 def test_range_objective_asks_for_a_strictly_wider_range():

@@ -141,15 +141,14 @@ def kernel_args(pk: KernelPack) -> tuple:
     >>> k[0], k[1].shape, k[3].shape
     (True, (7, 3), (4, 2))
     """
-    links = np.vstack([pk.L, pk.mu, pk.am, pk.cdn, pk.cft, pk.cn, pk.ct])
-    joints = np.vstack([pk.kj, pk.cj, pk.Dt, pk.Di])
+    # stacking copies into new C-contiguous float arrays (the pack's arrays are float)
     return (
         bool(pk.inertial),
-        np.ascontiguousarray(links),
-        np.ascontiguousarray(np.vstack([pk.xg, pk.wg])),
-        np.ascontiguousarray(joints),
-        np.ascontiguousarray(np.hstack([pk.Az, pk.Bz])),
-        np.ascontiguousarray(np.vstack([pk.Ct, pk.Ci])),
+        np.vstack([pk.L, pk.mu, pk.am, pk.cdn, pk.cft, pk.cn, pk.ct]),
+        np.vstack([pk.xg, pk.wg]),
+        np.vstack([pk.kj, pk.cj, pk.Dt, pk.Di]),
+        np.hstack([pk.Az, pk.Bz]),
+        np.vstack([pk.Ct, pk.Ci]),
     )
 
 
