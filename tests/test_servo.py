@@ -413,6 +413,9 @@ def test_weights_and_matrix_q():
         design_lq_servo("Na", integral_weight=0.0)
     with pytest.raises(ParameterError, match="Q must"):
         design_lq_servo("Na", Q=np.eye(n + 1))
+    # an indefinite Q is refused, a rank-one one (eigenvalues ±eps·‖Q‖ from rounding) is not
+    with pytest.raises(ParameterError, match="semi-definite"):
+        design_lq_servo("Na", Q=np.diag(np.r_[1.0, -1e-6 * np.ones(n - 1)]))
 
 
 def test_discrete_lti_block_is_converted_back():

@@ -327,7 +327,18 @@ def test_divergence_is_a_result_and_auto_step_avoids_it():
     with pytest.raises(ConvergenceError):
         bad.summary()
     good = simulate_swim(p, fluid=f, duration=0.2)
-    assert good.ok and good.dt <= 1.0 / build_model(p, f).fastest_rate()
+    # the step is output_dt / k: not longer than the bound, up to rounding (1e-9 relative)
+    assert good.ok and good.dt <= (1.0 + 1e-9) / build_model(p, f).fastest_rate()
+
+
+@pytest.mark.parametrize(
+    ("dt", "h"), [(6.7e-3, 5e-3), (4e-3, 10e-3 / 3), (5e-3, 5e-3), (0.02, 0.01)]
+)
+def test_step_is_never_longer_than_asked(dt, h):
+    """The RK4 step divides the output interval (10 ms here) and is not longer than ``dt``:
+    rounding the ratio to the nearest whole number took 10 ms for a 6.7 ms bound."""
+    r = simulate_swim(P, CHAPTER, duration=0.05, dt=dt)
+    assert r.dt == pytest.approx(h, rel=1e-12) and r.dt <= dt
 
 
 @needs_jit
@@ -563,3 +574,33 @@ def test_legacy_no_numba_variable_warns():
         timeout=120,
     )
     assert out.returncode != 0 and "NUMBA_DISABLE_JIT" in out.stderr
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs the numba JIT")
+def test_kinematic_rhs_reuses_the_assembly_of_the_dynamic_model():
+    """Issue 15, one specialisation per kernel: the kinematic right-hand side passes
+    ``_assemble`` a non-literal flag, so it shares the specialisation the dynamic model's
+    Python call compiles (a literal ``False`` typed as ``Literal[bool](False)`` compiled a
+    second one); and both give the same resistance matrix."""
+    import numba
+
+    from ipmc.swimmer import dynamics as sd
+
+    model = build_model(P, StokesRFT(), "Na")
+    q = np.array([0.01, -0.02, 0.3, 0.1, -0.2])
+    R = model.mass_matrix(q)
+    before = set(sd._assemble.signatures)
+    pk = model.pack
+    fresh = numba.njit(cache=False)(sd._kin_rhs.py_func)  # typed in this process, uncached
+    dy = np.empty(4)
+    phi, phid = np.diff(q[2:]), np.array([0.7, -0.4])
+    fresh(q[:3].copy(), phi, phid, dy, pk.L, pk.mu, pk.am, pk.cn, pk.ct, pk.xg, pk.wg)
+    assert len(before) == 1 and set(sd._assemble.signatures) == before
+    # Stokes flow: the free body's rates leave no net force or moment (R q̇ sums to zero over
+    # x, y and the link headings), and the joints' power into the fluid is q̇ᵀ R q̇
+    qd = np.concatenate([dy[:3], dy[2] + np.cumsum(phid)])
+    f = R @ qd
+    scale = np.abs(R).max() * np.abs(qd).max()
+    assert abs(f[0]) < 1e-12 * scale and abs(f[1]) < 1e-12 * scale
+    assert abs(f[2:].sum()) < 1e-12 * scale
+    assert dy[3] == pytest.approx(qd @ R @ qd, rel=1e-12) and dy[3] > 0

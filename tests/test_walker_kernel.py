@@ -337,3 +337,24 @@ def test_step_many_equals_step(act):
         P.step_many(Q, np.full(5, 3.5))
     with pytest.raises(ParameterError, match="shape"):
         P.step_many(Q[:, :2])
+
+
+@pytest.mark.skipif(not hasattr(dyn.walk_batch, "py_func"), reason="needs the numba JIT")
+def test_batch_kernel_reuses_the_python_callers_specialisation(act, monkeypatch):
+    """Issue 15, one specialisation per kernel: walk_batch passes walk_kernel the types a
+    Python call gives. With the literals ``False, 1, 1`` numba typed them as
+    ``Literal[bool](False)``, ``Literal[int](1)`` and compiled walk_kernel a second time
+    (seconds of cold start in every feedback or basin run)."""
+    import numba
+
+    m = build_model(WalkerParams.chapter(), act, SquareWave(period=0.44, amplitude=2.5))
+    s0 = np.zeros((2, 4 + m.coupling.n + 3))
+    s0[:, :4] = default_x0(m.params)
+    run_kernel(m, s0[0].copy(), 0.0, 1, 5.0)
+    before = set(dyn.walk_kernel.signatures)
+    # a fresh, uncached walk_batch, so that its call of walk_kernel is typed in this process
+    fresh = numba.njit(cache=False, error_model="numpy")(dyn.walk_batch.py_func)
+    monkeypatch.setattr(dyn, "walk_batch", fresh)
+    status, *_ = run_batch(m, s0, np.zeros(2), 1, np.full(2, 5.0))
+    assert list(status) == [dyn.OK, dyn.OK]
+    assert len(before) == 1 and set(dyn.walk_kernel.signatures) == before

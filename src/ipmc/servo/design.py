@@ -323,7 +323,10 @@ def design_lq_servo(
         Qx = np.asarray(Q, dtype=float)
         if Qx.shape != (n, n) or not np.all(np.isfinite(Qx)):
             raise ParameterError(f"Q must be a scalar or a finite {n}×{n} matrix, got {Qx.shape}")
-        if not np.allclose(Qx, Qx.T) or np.linalg.eigvalsh((Qx + Qx.T) / 2).min() < -1e-12:
+        # semi-definite up to rounding: eigenvalues of a rank-deficient Q come out at about
+        # ±eps·‖Q‖ (seen: −1.3e-12 beside 7.1e3), so the bound is relative to the largest one
+        lam = np.linalg.eigvalsh((Qx + Qx.T) / 2)
+        if not np.allclose(Qx, Qx.T) or lam.min() < -1e-12 * max(1.0, np.abs(lam).max()):
             raise ParameterError("Q must be symmetric positive semi-definite")
     rho = DEFAULT_INPUT_WEIGHT if R is None else check_positive("R", R, "1/V²")
     qi = (

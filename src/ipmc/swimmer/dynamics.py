@@ -28,8 +28,10 @@ with the film circuit (current ``i = Y_film(s) v``) and four energy accumulators
 work ``∫ τ_act φ̇``, joint damping loss ``∫ c φ̇²``, fluid work ``∫ f·v`` and electrical energy
 ``∫ v i``.
 
-The inner loops are compiled with numba (``cache=True``) — a fixed-step RK4 (the shared step
-of :mod:`ipmc._rk4`) over the whole run costs a few microseconds per step. The kernel's
+The inner loops are compiled with numba (``cache=True``) — a fixed-step classical RK4 over
+the whole run costs a few microseconds per step. :func:`_integrate` writes its four stages as
+one loop around a single call of the right-hand side, so that numba compiles that call once,
+not four times (cold-start compile time, issue 15). The kernel's
 parameters are one named tuple, :class:`KernelPack`, that travels into compiled code in the
 five-array form of :func:`kernel_args`. Set numba's own
 ``NUMBA_DISABLE_JIT=1`` to run the identical code in pure Python (coverage, debugging); the
@@ -83,6 +85,12 @@ else:
 
 def _njit(f):
     return numba.njit(cache=True)(f) if _JIT else f
+
+
+def _njit_inline(f):
+    """:func:`_njit` with ``inline="always"``: numba inlines the function's IR at each call
+    site instead of compiling and linking a separate function."""
+    return numba.njit(cache=True, inline="always")(f) if _JIT else f
 
 
 HAVE_NUMBA = _JIT
@@ -164,8 +172,12 @@ def _copy(dst, src):
         dst[k] = src[k]
 
 
-@_njit
+# inlined: its one call site in _rhs then costs less compile time than a function of its own
+# (cold `ipmc swim` 0.95× the CPU time, 3 interleaved pairs)
+@_njit_inline
 def _chol_solve(A, b, x, Lc):
+    """Solve ``A x = b`` for symmetric positive definite ``A`` by Cholesky (``Lc`` receives the
+    factor; a non-positive pivot gives NaN)."""
     n = b.size
     for j in range(n):
         s = A[j, j]
@@ -237,11 +249,11 @@ def _assemble(inertial, y, co, si, L, mu, am, cn, ct, xg, wg, A, J0, J1):
 
 @_njit
 def _rhs(y, v, sp, dy):
-    """dy = f(y, v) for joint voltages ``v`` [V], in the stage form ``rhs(y, u, pack, dy)``
-    of :func:`ipmc._rk4.make_rk4_step`: ``sp = (kernel, qd, ws)`` with ``kernel`` the
-    :func:`kernel_args` of a :class:`KernelPack`, q̇ written into ``qd`` and ``ws`` scratch of
-    :func:`_ws_size` floats."""
-    kp, qd, ws = sp
+    """dy = f(y, v) for joint voltages ``v`` [V]: ``sp = (kernel, qd, ws, ws2)`` with
+    ``kernel`` the :func:`kernel_args` of a :class:`KernelPack`, q̇ written into ``qd``, ``ws``
+    scratch of :func:`_ws_size` floats and ``ws2`` of shape (2, nq, nq) for the mass (or
+    resistance) matrix and its Cholesky factor."""
+    kp, qd, ws, ws2 = sp
     inertial, links, gauss, joints, Zin, Zout = kp
     L, mu, am, cdn, cft, cn, ct = (
         links[0],
@@ -269,9 +281,8 @@ def _rhs(y, v, sp, dy):
     pb = ws[o + 2 * nq : o + 3 * nq]
     F = ws[o + 3 * nq : o + 4 * nq]
     tau = ws[o + 4 * nq : o + 4 * nq + nj]
-    o = o + 4 * nq + nj
-    A = ws[o : o + nq * nq].reshape((nq, nq))
-    Lc = ws[o + nq * nq : o + 2 * nq * nq].reshape((nq, nq))
+    A = ws2[0]
+    Lc = ws2[1]
     for k in range(nq):
         F[k] = 0.0
     _assemble(inertial, y, co, si, L, mu, am, cn, ct, xg, wg, A, J0, J1)
@@ -283,7 +294,7 @@ def _rhs(y, v, sp, dy):
     if inertial:
         for k in range(nq):
             pb[k] = y[nq + k]
-        _chol_solve(A, pb, qd, Lc)
+        rb = pb
     else:
         for j in range(nj):
             a = 2 + j
@@ -295,7 +306,8 @@ def _rhs(y, v, sp, dy):
             tj = tau[j] - kj[j] * (y[b] - y[a])
             F[b] += tj
             F[a] -= tj
-        _chol_solve(A, F, qd, Lc)
+        rb = F
+    _chol_solve(A, rb, qd, Lc)
     # joint powers
     w_act = 0.0
     w_damp = 0.0
@@ -378,11 +390,9 @@ def _rhs(y, v, sp, dy):
 
 @_njit
 def _ws_size(nl):
+    """Length of the flat scratch ``ws`` of :func:`_rhs` for ``nl`` links."""
     nq = nl + 2
-    return 2 * nl + 4 * nq + (nl - 1) + 2 * nq * nq
-
-
-_rk4_step = make_rk4_step(_rhs, jit=_JIT)
+    return 2 * nl + 4 * nq + (nl - 1)
 
 
 @_njit
@@ -395,35 +405,50 @@ def _integrate(y0, h, nsteps, stride, V1, Vm, V4, kp):
     nl = kp[1].shape[1]
     nq = nl + 2
     nout = nsteps // stride + 1
-    Y = np.full((nout, ny), np.nan)
-    QD = np.full((nout, nq), np.nan)
-    y = y0.copy()
-    y_new = np.empty(ny)
-    k1 = np.empty(ny)
-    work = np.empty((4, ny))
+    Y = np.empty((nout, ny))  # rows past the last valid one are set to NaN by integrate()
+    QD = np.empty((nout, nq))
+    y = np.empty(ny)
+    _copy(y, y0)
+    K = np.empty((4, ny))
+    tmp = np.empty(ny)
     qd = np.empty(nq)
     ws = np.empty(_ws_size(nl))
-    sp = (kp, qd, ws)
-    _rhs(y, V1[0], sp, k1)
-    _copy(Y[0], y)
-    _copy(QD[0], qd)
-    o = 1
-    for n in range(nsteps):
-        if n > 0 and n % stride != 0:
-            _rhs(y, V1[n], sp, k1)
-        _rk4_step(y, k1, h, Vm[n], V4[n], sp, work, y_new)
-        _copy(y, y_new)
-        if (n + 1) % stride == 0:
-            _rhs(y, V1[n + 1], sp, k1)
-            ok = True
-            for k in range(ny):
-                if not math.isfinite(y[k]):
-                    ok = False
-            if not ok:
-                return Y, QD, o
-            _copy(Y[o], y)
-            _copy(QD[o], qd)
-            o += 1
+    sp = (kp, qd, ws, np.empty((2, nq, nq)))
+    half = 0.5 * h
+    sixth = h / 6.0
+    o = 0
+    for n in range(nsteps + 1):
+        if n == nsteps and n % stride != 0:
+            break
+        # the four stages in one loop around one call site of _rhs; stage 0 of step n is
+        # also where the state at t_n is recorded (and checked) every ``stride`` steps
+        for stage in range(4):
+            if stage == 0:
+                src = y
+                u = V1[n]
+            else:
+                c = h if stage == 3 else half
+                for i in range(ny):
+                    tmp[i] = y[i] + c * K[stage - 1, i]
+                src = tmp
+                u = V4[n] if stage == 3 else Vm[n]
+            _rhs(src, u, sp, K[stage])
+            if stage == 0 and n % stride == 0:
+                ok = True  # the initial state is not checked (as recorded)
+                for k in range(ny):
+                    if n > 0 and not math.isfinite(y[k]):
+                        ok = False
+                if not ok:
+                    return Y, QD, o
+                _copy(Y[o], y)
+                _copy(QD[o], qd)
+                o += 1
+            if n == nsteps:
+                break
+        if n == nsteps:
+            break
+        for i in range(ny):
+            y[i] = y[i] + sixth * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
     return Y, QD, o
 
 
@@ -442,7 +467,8 @@ def _kin_rhs(y, phi, phid, dy, L, mu, am, cn, ct, xg, wg):
     co = np.empty(nl)
     si = np.empty(nl)
     R = np.empty((nq, nq))
-    _assemble(False, q, co, si, L, mu, am, cn, ct, xg, wg, R, np.empty(nq), np.empty(nq))
+    # np.bool_, not the literal False: a literal would compile a second _assemble
+    _assemble(np.bool_(False), q, co, si, L, mu, am, cn, ct, xg, wg, R, np.empty(nq), np.empty(nq))
     w = np.zeros(nq)
     for j in range(nj):
         w[3 + j] = w[2 + j] + phid[j]
@@ -621,7 +647,8 @@ class SwimmerModel:
         dy = np.empty(self.state_size)
         qd = np.empty(self.nq)
         ws = np.empty(_ws_size(self.params.n_links))
-        _rhs(np.asarray(y, float), np.asarray(v, float), (self.kernel, qd, ws), dy)
+        ws2 = np.empty((2, self.nq, self.nq))
+        _rhs(np.asarray(y, float), np.asarray(v, float), (self.kernel, qd, ws, ws2), dy)
         return dy, qd
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -739,8 +766,12 @@ def build_model(
 
 
 def integrate(model: SwimmerModel, y0, h, nsteps, stride, V1, Vm, V4):
-    """Run the compiled RK4 loop (see :func:`_integrate`)."""
-    return _integrate(y0, h, nsteps, stride, V1, Vm, V4, model.kernel)
+    """Run the compiled RK4 loop (see :func:`_integrate`); rows after the last valid one
+    (a non-finite state stops the loop) are NaN."""
+    Y, QD, nvalid = _integrate(y0, h, nsteps, stride, V1, Vm, V4, model.kernel)
+    Y[nvalid:] = np.nan
+    QD[nvalid:] = np.nan
+    return Y, QD, nvalid
 
 
 def integrate_kinematic(params, fluid, y0, h, nsteps, stride, P, D):

@@ -248,7 +248,9 @@ class SwimResult:
 
 
 def _grid(duration: float, dt: float, output_dt: float) -> tuple[float, int, int]:
-    stride = max(1, int(round(output_dt / dt)))
+    """(step h [s], steps, steps per sample): the largest ``h = output_dt / stride`` that is
+    not longer than ``dt`` (to 1e-9 relative), so a stability bound on ``dt`` holds for h."""
+    stride = max(1, math.ceil(output_dt / dt * (1.0 - 1e-9)))
     h = output_dt / stride
     nout = int(math.ceil(duration / output_dt - 1e-9))
     return h, nout * stride, stride
@@ -286,7 +288,8 @@ def simulate_swim(
     fluid : StripTheory or StokesRFT, optional
         Default :class:`StripTheory`.
     dt : float, optional
-        RK4 step [s] (default 5 ms for strip theory, 1 ms for Stokes, at most period/200 and
+        Longest RK4 step [s]; the step used is the largest ``output_dt / k`` (k whole) not
+        longer than it (default 5 ms for strip theory, 1 ms for Stokes, at most period/200 and
         at most ``1/|λ_max|`` of the linearised model (stiff joints or tiny drag);
         5 ms keeps the head position within ~10 nm of a 0.25 ms run over 20 s).
     output_dt : float

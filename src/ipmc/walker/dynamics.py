@@ -278,111 +278,69 @@ def normal_force(s, a1, a2, mech):
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_small(K, r):
-    """Solve K x = r for a small dense K by Gaussian elimination with partial pivoting.
-
-    K and r are overwritten (no LAPACK call: cheaper to compile and to call for 6 × 6).
-    """
-    n = r.size
-    for c in range(n):
-        p = c
-        big = abs(K[c, c])
-        for i in range(c + 1, n):
-            if abs(K[i, c]) > big:
-                big = abs(K[i, c])
-                p = i
-        if p != c:
-            for j in range(n):
-                K[c, j], K[p, j] = K[p, j], K[c, j]
-            r[c], r[p] = r[p], r[c]
-        for i in range(c + 1, n):
-            f = K[i, c] / K[c, c]
-            for j in range(c, n):
-                K[i, j] -= f * K[c, j]
-            r[i] -= f * r[c]
-    x = np.zeros(n)
-    for i in range(n - 1, -1, -1):
-        acc = r[i]
-        for j in range(i + 1, n):
-            acc -= K[i, j] * x[j]
-        x[i] = acc / K[i, i]
-    return x
+def _momentum(xd, yd, w1, w2, c1, s1, c2, s2, mech):
+    """Generalised momenta ``Me q̇`` in the extended coordinates (x, y, θ1, θ2) of
+    :func:`impact` for the rates ``q̇ = (ẋ, ẏ, θ̇1, θ̇2)``: (p_x, p_y) [kg·m/s] and
+    (p_θ1, p_θ2) [kg·m²/s], from the velocities of the hip, stance and swing masses."""
+    m = mech[M_LEG]
+    mh = mech[M_HIP]
+    b = mech[B_]
+    d = mech[L_] - mech[RF]
+    ia = mech[ALPHA] * mech[RH] * mech[RH]
+    vhx = xd + d * c1 * w1
+    vhy = yd - d * s1 * w1
+    v1x = xd + (d - b) * c1 * w1
+    v1y = yd - (d - b) * s1 * w1
+    v2x = vhx - b * c2 * w2
+    v2y = vhy + b * s2 * w2
+    px = mh * vhx + m * (v1x + v2x)
+    py = mh * vhy + m * (v1y + v2y)
+    p1 = d * (c1 * (mh * vhx + m * v2x) - s1 * (mh * vhy + m * v2y))
+    p1 += m * (d - b) * (c1 * v1x - s1 * v1y) + ia * (w1 - w2)
+    p2 = m * b * (s2 * v2y - c2 * v2x) - ia * (w1 - w2)
+    return px, py, p1, p2
 
 
 @njit(cache=True, error_model="numpy")
 def impact(th1, th2, w1, w2, mech):
     """Post-impact rates (old labels) of the perfectly inelastic heel strike.
 
-    Extended coordinates (x, y of the stance-foot arc centre, θ1, θ2); impulse at the swing
-    foot's contact point; returns ω1⁺, ω2⁺ and the normal impulse [N·s].
+    Extended coordinates q = (x, y of the stance-foot arc centre, θ1, θ2) with mass matrix
+    ``Me``; the impulse λ acts at the swing foot's contact point, whose velocity ``Jc q̇``
+    is zero after the strike. The impulse equations ``Me (q̇⁺ − q̇⁻) = Jcᵀ λ, Jc q̇⁺ = 0``
+    are solved in the null space of ``Jc`` (``Jc`` starts with the identity on (x, y)):
+    ``q̇⁺ = N ω⁺`` with ``N = [−Jc[:, 2:]; I]``, so ``Nᵀ Me N ω⁺ = Nᵀ Me q̇⁻`` (2 × 2) and
+    λ = the (x, y) rows of ``Me (q̇⁺ − q̇⁻)``. Returns ω1⁺, ω2⁺ and the normal impulse [N·s].
     """
-    m = mech[M_LEG]
-    mh = mech[M_HIP]
-    b = mech[B_]
     rf = mech[RF]
     gam = mech[SLOPE]
     d = mech[L_] - rf
-    ia = mech[ALPHA] * mech[RH] * mech[RH]
     c1 = math.cos(th1)
     s1 = math.sin(th1)
     c2 = math.cos(th2)
     s2 = math.sin(th2)
     et_x = math.cos(gam)
     et_y = -math.sin(gam)
-    # Jacobians (2×4) of hip, stance mass, swing mass
-    Me = np.zeros((4, 4))
-    J = np.zeros((2, 4))
-    for k in range(3):
-        J[0, 0] = 1.0
-        J[1, 1] = 1.0
-        J[0, 3] = 0.0
-        J[1, 3] = 0.0
-        if k == 0:  # hip
-            mk = mh
-            J[0, 2] = d * c1
-            J[1, 2] = -d * s1
-        elif k == 1:  # stance-leg mass
-            mk = m
-            J[0, 2] = (d - b) * c1
-            J[1, 2] = -(d - b) * s1
-        else:  # swing-leg mass
-            mk = m
-            J[0, 2] = d * c1
-            J[1, 2] = -d * s1
-            J[0, 3] = -b * c2
-            J[1, 3] = b * s2
-        for i in range(4):
-            for j in range(4):
-                Me[i, j] += mk * (J[0, i] * J[0, j] + J[1, i] * J[1, j])
-    Me[2, 2] += ia
-    Me[2, 3] -= ia
-    Me[3, 2] -= ia
-    Me[3, 3] += ia
-    # constraint: velocity of the swing foot's contact point
-    Jc = np.zeros((2, 4))
-    Jc[0, 0] = 1.0
-    Jc[1, 1] = 1.0
-    Jc[0, 2] = d * c1
-    Jc[1, 2] = -d * s1
-    Jc[0, 3] = -d * c2 - rf * et_x
-    Jc[1, 3] = d * s2 - rf * et_y
-    qd = np.array([rf * w1 * et_x, rf * w1 * et_y, w1, w2])
-    K = np.zeros((6, 6))
-    rhs_ = np.zeros(6)
-    for i in range(4):
-        for j in range(4):
-            K[i, j] = Me[i, j]
-        for j in range(2):
-            K[i, 4 + j] = -Jc[j, i]
-            K[4 + j, i] = Jc[j, i]
-    for i in range(4):
-        acc = 0.0
-        for j in range(4):
-            acc += Me[i, j] * qd[j]
-        rhs_[i] = acc
-    sol = _solve_small(K, rhs_)
-    lam_n = sol[4] * math.sin(gam) + sol[5] * math.cos(gam)
-    return sol[2], sol[3], lam_n
+    # columns of N: the (x, y) rates that keep the new contact point at rest per unit θ̇1, θ̇2
+    n1x = -d * c1
+    n1y = d * s1
+    n2x = d * c2 + rf * et_x
+    n2y = rf * et_y - d * s2
+    ax, ay, a1, a2 = _momentum(n1x, n1y, 1.0, 0.0, c1, s1, c2, s2, mech)
+    bx, by, b1, b2 = _momentum(n2x, n2y, 0.0, 1.0, c1, s1, c2, s2, mech)
+    px, py, p1, p2 = _momentum(rf * w1 * et_x, rf * w1 * et_y, w1, w2, c1, s1, c2, s2, mech)
+    h11 = n1x * ax + n1y * ay + a1
+    h12 = n1x * bx + n1y * by + b1
+    h21 = n2x * ax + n2y * ay + a2
+    h22 = n2x * bx + n2y * by + b2
+    r1 = n1x * px + n1y * py + p1
+    r2 = n2x * px + n2y * py + p2
+    det = h11 * h22 - h12 * h21
+    w1p = (h22 * r1 - h12 * r2) / det
+    w2p = (h11 * r2 - h21 * r1) / det
+    lam_x = w1p * ax + w2p * bx - px
+    lam_y = w1p * ay + w2p * by - py
+    return w1p, w2p, lam_x * math.sin(gam) + lam_y * math.cos(gam)
 
 
 @njit(cache=True, error_model="numpy")
@@ -683,9 +641,9 @@ def walk_batch(S0, T0, sigma0, n_steps, max_time, h, mech, A, Bv, By, Cf, Ce, ki
             kind,
             dp,
             amps[i],
-            False,
-            1,
-            1,
+            np.bool_(False),  # not the literals: they would compile a second walk_kernel
+            np.int64(1),
+            np.int64(1),
         )
         status[i] = st
         t_out[i] = t
