@@ -438,23 +438,26 @@ def walk_kernel(
     step goes into a buffer of ``rec_max`` rows; ``rec_every = 0`` starts at every step and,
     whenever the buffer is full, keeps every other row and doubles the stride (the record
     then spans the whole run at uniform decimation). Returns (status, t, s, sigma,
-    steps_done, step_table, rec, n_rec, crossed).
+    steps_done, step_table, rec, n_rec, crossed); only the first ``steps_done`` rows of
+    ``step_table`` and ``n_rec`` rows of ``rec`` are defined.
     """
     ns = s0.size
     na = Cf.size
     s = s0.copy()
     t = t0
     sigma = sigma0
-    k1 = np.zeros(ns)
-    k2 = np.zeros(ns)
-    k3 = np.zeros(ns)
-    k4 = np.zeros(ns)
-    tmp = np.zeros(ns)
-    s_new = np.zeros(ns)
-    s_ev = np.zeros(ns)
-    table = np.zeros((max(n_steps, 1), N_STEP_COLS))
+    # np.empty, not np.zeros: every entry is written before it is read, and the callers read
+    # only the first k rows of the table and n_rec of the record (no zero-fill to compile)
+    k1 = np.empty(ns)
+    k2 = np.empty(ns)
+    k3 = np.empty(ns)
+    k4 = np.empty(ns)
+    tmp = np.empty(ns)
+    s_new = np.empty(ns)
+    s_ev = np.empty(ns)
+    table = np.empty((max(n_steps, 1), N_STEP_COLS))
     ncol = N_REC_COLS
-    rec = np.zeros((rec_max if record else 1, ncol))
+    rec = np.empty((rec_max if record else 1, ncol))
     n_rec = 0
     every = rec_every if rec_every > 0 else 1
     n_iter = 0
