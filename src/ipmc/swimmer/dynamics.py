@@ -434,7 +434,7 @@ def _integrate(y0, h, nsteps, stride, V1, Vm, V4, kp):
                 u = V4[n] if stage == 3 else Vm[n]
             _rhs(src, u, sp, K[stage])
             if stage == 0 and n % stride == 0:
-                ok = True  # the initial state is not checked (as recorded)
+                ok = True  # every recorded state after the initial one must be finite
                 for k in range(ny):
                     if n > 0 and not math.isfinite(y[k]):
                         ok = False

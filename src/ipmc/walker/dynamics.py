@@ -313,14 +313,15 @@ def impact(th1, th2, w1, w2, mech):
     λ = the (x, y) rows of ``Me (q̇⁺ − q̇⁻)``. Returns ω1⁺, ω2⁺ and the normal impulse [N·s].
     """
     rf = mech[RF]
-    gam = mech[SLOPE]
     d = mech[L_] - rf
     c1 = math.cos(th1)
     s1 = math.sin(th1)
     c2 = math.cos(th2)
     s2 = math.sin(th2)
-    et_x = math.cos(gam)
-    et_y = -math.sin(gam)
+    sg = mech[SIN_SLOPE]
+    cg = mech[COS_SLOPE]
+    et_x = cg
+    et_y = -sg
     # columns of N: the (x, y) rates that keep the new contact point at rest per unit θ̇1, θ̇2
     n1x = -d * c1
     n1y = d * s1
@@ -340,7 +341,7 @@ def impact(th1, th2, w1, w2, mech):
     w2p = (h11 * r2 - h21 * r1) / det
     lam_x = w1p * ax + w2p * bx - px
     lam_y = w1p * ay + w2p * by - py
-    return w1p, w2p, lam_x * math.sin(gam) + lam_y * math.cos(gam)
+    return w1p, w2p, lam_x * sg + lam_y * cg
 
 
 @njit(cache=True, error_model="numpy")
