@@ -433,18 +433,17 @@ def _integrate(y0, h, nsteps, stride, V1, Vm, V4, kp):
                 src = tmp
                 u = V4[n] if stage == 3 else Vm[n]
             _rhs(src, u, sp, K[stage])
-            if stage == 0 and n % stride == 0:
-                ok = True  # every recorded state after the initial one must be finite
-                for k in range(ny):
-                    if n > 0 and not math.isfinite(y[k]):
-                        ok = False
-                if not ok:
-                    return Y, QD, o
-                _copy(Y[o], y)
-                _copy(QD[o], qd)
-                o += 1
-            if n == nsteps:
-                break
+            if stage == 0:
+                if n % stride == 0:
+                    if n > 0:  # every recorded state after the initial one must be finite
+                        for k in range(ny):
+                            if not math.isfinite(y[k]):
+                                return Y, QD, o
+                    _copy(Y[o], y)
+                    _copy(QD[o], qd)
+                    o += 1
+                if n == nsteps:  # the last state only needed its q̇
+                    break
         if n == nsteps:
             break
         for i in range(ny):
