@@ -22,7 +22,9 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 PKG = "ipmc"
 
-LEVEL0 = frozenset({"errors", "_validate", "_json", "_lti", "_rk4", "_numba_cache", "drives"})
+LEVEL0 = frozenset(
+    {"errors", "_validate", "_json", "_lti", "_rk4", "_numba_cache", "_numba_gc", "drives"}
+)
 ROOT = "ipmc"  # the package's own __init__ (and its version lookup)
 
 ALLOWED: dict[str, frozenset[str]] = {

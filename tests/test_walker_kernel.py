@@ -33,7 +33,7 @@ from ipmc.walker import (
 )
 from ipmc.walker import _reference as ref
 from ipmc.walker import dynamics as dyn
-from ipmc.walker._model import build_model, default_x0, run_batch, run_kernel
+from ipmc.walker._model import _kernel_buffers, build_model, default_x0, run_batch, run_kernel
 
 
 def _py(f):
@@ -197,7 +197,7 @@ def _walk_steps(model, s0, n_steps):
         np.zeros(0),
         False,
         1,
-        1,
+        *_kernel_buffers(n_steps, 1),
     )
     assert out[0] == dyn.OK
     return out[5][: out[4]]

@@ -52,7 +52,11 @@ from collections.abc import Callable
 
 from numba import njit
 
+from ipmc._numba_gc import pause_gc_while_compiling
+
 __all__ = ["make_rk4_step"]
+
+pause_gc_while_compiling()  # see ipmc._numba_gc: a tenth of a cold compile was GC
 
 
 def make_rk4_step(rhs: Callable, *, jit: bool = True) -> Callable:
@@ -109,4 +113,4 @@ def make_rk4_step(rhs: Callable, *, jit: bool = True) -> Callable:
         for i in range(n):
             out[i] = y[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
-    return njit(cache=True)(rk4_step) if jit else rk4_step
+    return njit(cache=True, no_cfunc_wrapper=True)(rk4_step) if jit else rk4_step

@@ -12,10 +12,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ipmc._numba_gc import pause_gc_while_compiling
+
 __all__ = ["gather_lower", "gram_blocks_direct", "modal_filter", "regressor_direct"]
 
+pause_gc_while_compiling()  # see ipmc._numba_gc: a tenth of a cold compile was GC
+# no C-callable wrappers below: nothing takes a kernel's address (about 2 % of a cold compile)
 
-@njit(cache=True)
+
+@njit(cache=True, no_cfunc_wrapper=True)
 def modal_filter(u: np.ndarray, lam: np.ndarray, zi: np.ndarray, out: np.ndarray) -> None:
     """``out[i, k, r] = z_k`` with ``z_{k+1} = λ_r z_k + u[k, i]`` and ``z_0 = zi[i, r]``.
 
@@ -51,7 +56,7 @@ def modal_filter(u: np.ndarray, lam: np.ndarray, zi: np.ndarray, out: np.ndarray
             zi[i, r] = z
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, no_cfunc_wrapper=True)
 def _lagged_products(x: np.ndarray, M: int, L: int, K0: np.ndarray) -> None:
     """``K0[i, j, δ] = Σ_{t<M} x[i, t] x[j, t+δ]`` for δ < L (x channel-major, contiguous).
 
@@ -70,7 +75,7 @@ def _lagged_products(x: np.ndarray, M: int, L: int, K0: np.ndarray) -> None:
                 K0[i, j, dl] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, no_cfunc_wrapper=True)
 def gram_blocks_direct(w: np.ndarray, L: int) -> np.ndarray:
     """``K[a, i, j, δ] = Σ_{t<M} w[t+a, i] w[t+a+δ, j]`` for a + δ < L (M = N − L + 1).
 
@@ -103,7 +108,7 @@ def gram_blocks_direct(w: np.ndarray, L: int) -> np.ndarray:
     return K
 
 
-@njit(cache=True)
+@njit(cache=True, no_cfunc_wrapper=True)
 def gather_lower(K: np.ndarray, lag: np.ndarray, chan: np.ndarray) -> np.ndarray:
     """Lower triangle of the Gram matrix of rows ``(lag[r], chan[r])`` from ``K``; upper zero.
 
@@ -133,7 +138,7 @@ def gather_lower(K: np.ndarray, lag: np.ndarray, chan: np.ndarray) -> np.ndarray
     return G
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _emit_and_step(A, C, x, xn, Phi, N, t, c):
     """``Phi[q·N + t, c] = (C x)_q`` for every output q, then ``x ← A x`` (``xn`` scratch)."""
     n = x.shape[0]
@@ -151,7 +156,7 @@ def _emit_and_step(A, C, x, xn, Phi, N, t, c):
         x[r] = xn[r]
 
 
-@njit(cache=True)
+@njit(cache=True, no_cfunc_wrapper=True)
 def regressor_direct(
     A: np.ndarray, C: np.ndarray, u: np.ndarray, feedthrough: bool, with_x0: bool
 ) -> np.ndarray:

@@ -51,11 +51,14 @@ import numba
 import numpy as np
 
 from ipmc._lti import realize
+from ipmc._numba_gc import pause_gc_while_compiling
 from ipmc._rk4 import make_rk4_step
 from ipmc.actuator import IonModel, get_ion
 from ipmc.errors import ParameterError
 from ipmc.swimmer.fluid import StokesRFT, StripTheory, gauss_points
 from ipmc.swimmer.params import SwimmerParams
+
+pause_gc_while_compiling()  # see ipmc._numba_gc: a tenth of a cold compile was GC
 
 __all__ = [
     "KernelPack",
@@ -83,14 +86,19 @@ else:
     _JIT = not numba.config.DISABLE_JIT
 
 
+# no C-callable wrapper: nothing takes a kernel's address (the wrappers cost a cold compile
+# about 2 %)
+_OPTIONS = {"cache": True, "no_cfunc_wrapper": True}
+
+
 def _njit(f):
-    return numba.njit(cache=True)(f) if _JIT else f
+    return numba.njit(**_OPTIONS)(f) if _JIT else f
 
 
 def _njit_inline(f):
     """:func:`_njit` with ``inline="always"``: numba inlines the function's IR at each call
     site instead of compiling and linking a separate function."""
-    return numba.njit(cache=True, inline="always")(f) if _JIT else f
+    return numba.njit(**_OPTIONS, inline="always")(f) if _JIT else f
 
 
 HAVE_NUMBA = _JIT
@@ -396,24 +404,17 @@ def _ws_size(nl):
 
 
 @_njit
-def _integrate(y0, h, nsteps, stride, V1, Vm, V4, kp):
+def _integrate(y, h, nsteps, stride, V1, Vm, V4, kp, Y, QD, scratch):
     """Fixed-step classical RK4; the voltage is sampled just after t_n, at the midpoint and
     just before t_{n+1}, so that square-wave edges on the grid are integrated exactly.
-    ``kp``: the :func:`kernel_args` of the model. Returns the states and q̇ every ``stride``
-    steps and the number of valid rows."""
-    ny = y0.size
-    nl = kp[1].shape[1]
-    nq = nl + 2
-    nout = nsteps // stride + 1
-    Y = np.empty((nout, ny))  # rows past the last valid one are set to NaN by integrate()
-    QD = np.empty((nout, nq))
-    y = np.empty(ny)
-    _copy(y, y0)
-    K = np.empty((4, ny))
-    tmp = np.empty(ny)
-    qd = np.empty(nq)
-    ws = np.empty(_ws_size(nl))
-    sp = (kp, qd, ws, np.empty((2, nq, nq)))
+    ``y`` holds the initial state and is advanced in place; ``kp``: the :func:`kernel_args`
+    of the model. The states and q̇ every ``stride`` steps go into ``Y`` and ``QD``
+    (``nsteps // stride + 1`` rows each); returns them and the number of rows written.
+    ``scratch`` = (K (4, y.size), tmp (y.size), qd (nq), ws (:func:`_ws_size`), ws2 (2, nq,
+    nq)). The caller allocates every array, so numba compiles no allocation."""
+    ny = y.size
+    K, tmp, qd, ws, ws2 = scratch
+    sp = (kp, qd, ws, ws2)
     half = 0.5 * h
     sixth = h / 6.0
     o = 0
@@ -767,7 +768,14 @@ def build_model(
 def integrate(model: SwimmerModel, y0, h, nsteps, stride, V1, Vm, V4):
     """Run the compiled RK4 loop (see :func:`_integrate`); rows after the last valid one
     (a non-finite state stops the loop) are NaN."""
-    Y, QD, nvalid = _integrate(y0, h, nsteps, stride, V1, Vm, V4, model.kernel)
+    y = np.array(y0, dtype=float)  # advanced in place
+    ny, nq = y.size, model.nq
+    nout = nsteps // stride + 1
+    Y = np.empty((nout, ny))
+    QD = np.empty((nout, nq))
+    ws = np.empty(_ws_size(model.params.n_links))
+    scratch = (np.empty((4, ny)), np.empty(ny), np.empty(nq), ws, np.empty((2, nq, nq)))
+    Y, QD, nvalid = _integrate(y, h, nsteps, stride, V1, Vm, V4, model.kernel, Y, QD, scratch)
     Y[nvalid:] = np.nan
     QD[nvalid:] = np.nan
     return Y, QD, nvalid

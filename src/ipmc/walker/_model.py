@@ -490,8 +490,9 @@ def run_kernel(
     rec_max = (
         check_storage(model, t0, n_steps, max_time, record_every, max_samples) if record else 1
     )
+    s = np.array(s0, dtype=float)  # the kernel advances its own copy in place
     return dyn.walk_kernel(
-        s0,
+        s,
         float(t0),
         float(sigma0),
         int(n_steps),
@@ -507,9 +508,19 @@ def run_kernel(
         model.dp,
         np.ascontiguousarray(amps, dtype=float),
         bool(record),
-        int(rec_max),
         0 if record_every is None else int(record_every),
+        *_kernel_buffers(n_steps, rec_max),
     )
+
+
+def _kernel_buffers(n_steps: int, rec_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """The step table and record arrays :func:`dyn.walk_kernel` writes into.
+
+    ``np.empty``: callers read only the rows the kernel reports as written.
+    """
+    table = np.empty((max(int(n_steps), 1), dyn.N_STEP_COLS))
+    rec = np.empty((max(int(rec_rows), 1), N_REC_COLS))
+    return table, rec
 
 
 def run_batch(
@@ -558,7 +569,14 @@ def run_batch(
     n = s0.shape[0]
     if amps is None:
         amps = np.zeros((n, 0))
-    return dyn.walk_batch(
+    out = (
+        np.empty(n, np.int64),
+        np.empty(n),
+        np.empty_like(s0),
+        np.empty(n),
+        np.empty(n, np.int64),
+    )
+    dyn.walk_batch(
         s0,
         np.ascontiguousarray(np.broadcast_to(t0, (n,)), dtype=float),
         float(sigma0),
@@ -574,7 +592,10 @@ def run_batch(
         model.kind,
         model.dp,
         np.ascontiguousarray(amps, dtype=float),
+        *out,
+        *_kernel_buffers(n_steps, 1),
     )
+    return out
 
 
 def result_from_kernel(model: Model, out) -> WalkResult:

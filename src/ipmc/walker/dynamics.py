@@ -37,7 +37,17 @@ import math
 import numpy as np
 from numba import njit
 
+from ipmc._numba_gc import pause_gc_while_compiling
 from ipmc.walker.drives import KIND_SQUARE, KIND_SWITCH
+
+pause_gc_while_compiling()  # see ipmc._numba_gc: a tenth of a cold compile was GC
+
+# every kernel: cached, numpy's float semantics (x/0 gives inf, no exception), and no C-callable
+# wrapper (nothing takes a kernel's address; the wrappers cost a cold compile about 2 %)
+_OPTIONS = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
+_kernel = njit(**_OPTIONS)
+# inlined into its callers' numba IR (its own compilation is used only when called from Python)
+_inlined = njit(**_OPTIONS, inline="always")
 
 # indices into the mechanical parameter vector
 M_LEG, M_HIP, A_, B_, L_, RF, G_, SLOPE, RH, ALPHA, BETA, KSPR, DFV, DE, PHIMIN, TMAX = range(16)
@@ -101,7 +111,7 @@ REC_COLS = (
 N_REC_COLS = len(REC_COLS)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_inlined
 def mass_matrix(th1, th2, mech):
     m = mech[M_LEG]
     mh = mech[M_HIP]
@@ -118,13 +128,13 @@ def mass_matrix(th1, th2, mech):
     return m11 + ia, m12 - ia, m22 + ia
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def kinetic_energy(th1, th2, w1, w2, mech):
     m11, m12, m22 = mass_matrix(th1, th2, mech)
     return 0.5 * (m11 * w1 * w1 + 2.0 * m12 * w1 * w2 + m22 * w2 * w2)
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def potential_energy(th1, th2, mech):
     m = mech[M_LEG]
     mh = mech[M_HIP]
@@ -136,14 +146,14 @@ def potential_energy(th1, th2, mech):
     return mech[G_] * ((mh + 2.0 * m) * yh - m * b * math.cos(th1) - m * b * math.cos(th2))
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def hip_height(th1, mech):
     """Height of the hip above the ground, normal to the slope [m]."""
     rf = mech[RF]
     return rf + (mech[L_] - rf) * math.cos(th1 - mech[SLOPE])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_inlined
 def accelerations(th1, th2, w1, w2, tau, mech):
     """(θ̈1, θ̈2) of the swing phase for the hip torque ``tau`` [N·m] (module equations).
 
@@ -190,7 +200,7 @@ def accelerations(th1, th2, w1, w2, tau, mech):
     return a1, a2
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_inlined
 def hip_torque(s, v, mech, Cf):
     """Actuator torque on φ [N·m] (excluding the effective-mass term, which is in M)."""
     n = Cf.size
@@ -204,7 +214,7 @@ def hip_torque(s, v, mech, Cf):
 
 # inlined at numba's level into the RK4 stages and the kernel: as a plain call (eight array
 # arguments) a stride took 2.4× longer (bench/basin.py); the numbers are bitwise the same
-@njit(cache=True, error_model="numpy", inline="always")
+@_inlined
 def rhs(s, v, mech, A, Bv, By, Cf, Ce, out):
     """Time derivative of s = [θ1, θ2, ω1, ω2, x_act…, E_el, W_act, W_act⁺] into ``out``."""
     th1 = s[0]
@@ -233,7 +243,7 @@ def rhs(s, v, mech, A, Bv, By, Cf, Ce, out):
     out[6 + n] = p if p > 0.0 else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def current(s, v, mech, Ce):
     cur = mech[DE] * v
     for i in range(Ce.size):
@@ -241,7 +251,7 @@ def current(s, v, mech, Ce):
     return cur
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def normal_force(s, a1, a2, mech):
     """Ground reaction on the stance foot, normal to the slope [N]."""
     m = mech[M_LEG]
@@ -277,7 +287,7 @@ def normal_force(s, a1, a2, mech):
     return fx * sg + fy * cg
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def _momentum(xd, yd, w1, w2, c1, s1, c2, s2, mech):
     """Generalised momenta ``Me q̇`` in the extended coordinates (x, y, θ1, θ2) of
     :func:`impact` for the rates ``q̇ = (ẋ, ẏ, θ̇1, θ̇2)``: (p_x, p_y) [kg·m/s] and
@@ -301,7 +311,7 @@ def _momentum(xd, yd, w1, w2, c1, s1, c2, s2, mech):
     return px, py, p1, p2
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def impact(th1, th2, w1, w2, mech):
     """Post-impact rates (old labels) of the perfectly inelastic heel strike.
 
@@ -344,7 +354,7 @@ def impact(th1, th2, w1, w2, mech):
     return w1p, w2p, lam_x * sg + lam_y * cg
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def _rk4(s, k1, v, h, mech, A, Bv, By, Cf, Ce, k2, k3, k4, tmp, out):
     n = s.size
     # the three later stages in one loop: one inlined copy of the right-hand side, not three
@@ -363,13 +373,13 @@ def _rk4(s, k1, v, h, mech, A, Bv, By, Cf, Ce, k2, k3, k4, tmp, out):
         out[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def _clock_level(t, dp):
     """Physical square-wave voltage just after time t, and the next switching time."""
     return _clock_level_amp(t, dp, dp[DP_AMP])
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def _clock_level_amp(t, dp, amp):
     T = dp[DP_PERIOD]
     duty = dp[DP_DUTY]
@@ -388,7 +398,7 @@ def _clock_level_amp(t, dp, amp):
     return level, t_next
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def _hermite_root(g0, g1, d0, d1, h):
     """Root in (0, h] of the cubic Hermite interpolant with g0 < 0 ≤ g1."""
     lo = 0.0
@@ -410,9 +420,9 @@ def _hermite_root(g0, g1, d0, d1, h):
     return hi * h
 
 
-@njit(cache=True, error_model="numpy")
+@_kernel
 def walk_kernel(
-    s0,
+    s,
     t0,
     sigma0,
     n_steps,
@@ -428,27 +438,31 @@ def walk_kernel(
     dp,
     amps,
     record,
-    rec_max,
     rec_every,
+    table,
+    rec,
 ):
     """Integrate the hybrid walker for ``n_steps`` heel strikes (or until a fall/max_time).
 
     State ``s`` is in the stance/swing frame: actuator states are multiplied by σ (+1 when
     leg A is in stance), so that every step sees the same equations; the physical voltage is
-    σ·v_rel. With ``record``, the state at the start of every ``rec_every``-th integrator
-    step goes into a buffer of ``rec_max`` rows; ``rec_every = 0`` starts at every step and,
-    whenever the buffer is full, keeps every other row and doubles the stride (the record
-    then spans the whole run at uniform decimation). Returns (status, t, s, sigma,
-    steps_done, step_table, rec, n_rec, crossed); only the first ``steps_done`` rows of
-    ``step_table`` and ``n_rec`` rows of ``rec`` are defined.
+    σ·v_rel. ``s`` holds the start state and is advanced in place. With ``record``, the
+    state at the start of every ``rec_every``-th integrator step goes into a row of ``rec``;
+    ``rec_every = 0`` starts at every step and, whenever ``rec`` is full, keeps every other
+    row and doubles the stride (the record then spans the whole run at uniform decimation).
+    Returns (status, t, s, sigma, steps_done, table, rec, n_rec, crossed); only the first
+    ``steps_done`` rows of ``table`` and ``n_rec`` rows of ``rec`` are written.
+
+    The caller allocates the output arrays: ``table`` with at least ``max(n_steps, 1)`` rows
+    of :data:`N_STEP_COLS` and ``rec`` with at least one row of :data:`N_REC_COLS` (numba
+    then compiles no two-dimensional allocation, and :func:`walk_batch` reuses them).
     """
-    ns = s0.size
+    ns = s.size
     na = Cf.size
-    s = s0.copy()
     t = t0
     sigma = sigma0
-    # np.empty, not np.zeros: every entry is written before it is read, and the callers read
-    # only the first k rows of the table and n_rec of the record (no zero-fill to compile)
+    # allocated here, not passed in: LLVM then knows they alias nothing (a stride took 1.03–1.06×
+    # as long with rows of one caller's array); np.empty, as every entry is written first
     k1 = np.empty(ns)
     k2 = np.empty(ns)
     k3 = np.empty(ns)
@@ -456,9 +470,8 @@ def walk_kernel(
     tmp = np.empty(ns)
     s_new = np.empty(ns)
     s_ev = np.empty(ns)
-    table = np.empty((max(n_steps, 1), N_STEP_COLS))
     ncol = N_REC_COLS
-    rec = np.empty((rec_max if record else 1, ncol))
+    rec_max = rec.shape[0]
     n_rec = 0
     every = rec_every if rec_every > 0 else 1
     n_iter = 0
@@ -614,23 +627,26 @@ def walk_kernel(
     return status, t, s, sigma, k, table, rec, n_rec, crossed
 
 
-@njit(cache=True, error_model="numpy")
-def walk_batch(S0, T0, sigma0, n_steps, max_time, h, mech, A, Bv, By, Cf, Ce, kind, dp, amps):
+@_kernel
+def walk_batch(
+    S0, T0, sigma0, n_steps, max_time, h, mech, A, Bv, By, Cf, Ce, kind, dp, amps,
+    status, t_out, s_out, sig_out, k_out, table, rec,
+):  # fmt: skip
     """:func:`walk_kernel` (not recording) from each row of ``S0`` in one compiled call.
 
     ``T0``, ``max_time``: start times and time bounds per row [s]; ``amps`` (rows, ≥ 0):
-    the per-step amplitudes of each row. Returns (status, t, s, sigma, steps_done) with one
-    entry (row) per start.
+    the per-step amplitudes of each row. The results go into the caller's arrays, one entry
+    (row) per start: ``status`` (int64), ``t_out``, ``s_out`` (the shape of ``S0``),
+    ``sig_out`` and ``k_out`` (int64, steps done); ``table`` and ``rec`` are the buffers of
+    :func:`walk_kernel`, reused from row to row.
     """
-    n = S0.shape[0]
-    status = np.empty(n, np.int64)
-    t_out = np.empty(n)
-    s_out = np.empty_like(S0)
-    sig_out = np.empty(n)
-    k_out = np.empty(n, np.int64)
-    for i in range(n):
-        st, t, s, sg, k, _tab, _rec, _nr, _cr = walk_kernel(
-            S0[i],
+    ns = S0.shape[1]
+    for i in range(S0.shape[0]):
+        s = s_out[i]
+        for j in range(ns):
+            s[j] = S0[i, j]
+        st, t, _s, sg, k, _tab, _rec, _nr, _cr = walk_kernel(
+            s,
             T0[i],
             sigma0,
             n_steps,
@@ -647,11 +663,10 @@ def walk_batch(S0, T0, sigma0, n_steps, max_time, h, mech, A, Bv, By, Cf, Ce, ki
             amps[i],
             np.bool_(False),  # not the literals: they would compile a second walk_kernel
             np.int64(1),
-            np.int64(1),
+            table,
+            rec,
         )
         status[i] = st
         t_out[i] = t
-        s_out[i] = s
         sig_out[i] = sg
         k_out[i] = k
-    return status, t_out, s_out, sig_out, k_out
