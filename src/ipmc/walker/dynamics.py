@@ -46,7 +46,10 @@ pause_gc_while_compiling()  # see ipmc._numba_gc: a tenth of a cold compile was 
 # wrapper (nothing takes a kernel's address; the wrappers cost a cold compile about 2 %)
 _OPTIONS = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 _kernel = njit(**_OPTIONS)
-# inlined into its callers' numba IR (its own compilation is used only when called from Python)
+# inlined into its callers' numba IR (its own compilation is used only when called from Python):
+# the right-hand side (speed) and the small helpers with one call site, whose compilation as
+# functions of their own cost more than their inlined copies (current, hip_height and
+# _clock_level_amp: 0.98× the instructions of a cold walk; not so the longer ones)
 _inlined = njit(**_OPTIONS, inline="always")
 
 # indices into the mechanical parameter vector
@@ -146,7 +149,7 @@ def potential_energy(th1, th2, mech):
     return mech[G_] * ((mh + 2.0 * m) * yh - m * b * math.cos(th1) - m * b * math.cos(th2))
 
 
-@_kernel
+@_inlined
 def hip_height(th1, mech):
     """Height of the hip above the ground, normal to the slope [m]."""
     rf = mech[RF]
@@ -243,7 +246,7 @@ def rhs(s, v, mech, A, Bv, By, Cf, Ce, out):
     out[6 + n] = p if p > 0.0 else 0.0
 
 
-@_kernel
+@_inlined
 def current(s, v, mech, Ce):
     cur = mech[DE] * v
     for i in range(Ce.size):
@@ -379,7 +382,7 @@ def _clock_level(t, dp):
     return _clock_level_amp(t, dp, dp[DP_AMP])
 
 
-@_kernel
+@_inlined
 def _clock_level_amp(t, dp, amp):
     T = dp[DP_PERIOD]
     duty = dp[DP_DUTY]
