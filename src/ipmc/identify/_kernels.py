@@ -17,7 +17,7 @@ from ipmc._numba_gc import pause_gc_while_compiling
 __all__ = ["gather_lower", "gram_blocks_direct", "modal_filter", "regressor_direct"]
 
 pause_gc_while_compiling()  # see ipmc._numba_gc: a tenth of a cold compile was GC
-# no C-callable wrappers below: nothing takes a kernel's address (about 2 % of a cold compile)
+# no C-callable wrappers below: nothing takes a kernel's address (about 3 % of a cold compile)
 
 
 @njit(cache=True, no_cfunc_wrapper=True)

@@ -87,7 +87,7 @@ else:
 
 
 # no C-callable wrapper: nothing takes a kernel's address (the wrappers cost a cold compile
-# about 2 %)
+# about 3 %)
 _OPTIONS = {"cache": True, "no_cfunc_wrapper": True}
 
 

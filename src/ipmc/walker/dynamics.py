@@ -43,7 +43,7 @@ from ipmc.walker.drives import KIND_SQUARE, KIND_SWITCH
 pause_gc_while_compiling()  # see ipmc._numba_gc: a tenth of a cold compile was GC
 
 # every kernel: cached, numpy's float semantics (x/0 gives inf, no exception), and no C-callable
-# wrapper (nothing takes a kernel's address; the wrappers cost a cold compile about 2 %)
+# wrapper (nothing takes a kernel's address; the wrappers cost a cold compile about 3 %)
 _OPTIONS = {"cache": True, "error_model": "numpy", "no_cfunc_wrapper": True}
 _kernel = njit(**_OPTIONS)
 # inlined into its callers' numba IR (its own compilation is used only when called from Python):
