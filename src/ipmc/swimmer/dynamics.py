@@ -396,9 +396,9 @@ def _rhs(y, v, sp, dy):
     dy[oa + 3] = p_el
 
 
-@_njit
-def _ws_size(nl):
-    """Length of the flat scratch ``ws`` of :func:`_rhs` for ``nl`` links."""
+def _ws_size(nl: int) -> int:
+    """Length of the flat scratch ``ws`` of :func:`_rhs` for ``nl`` links (plain Python: only
+    the Python callers that allocate ``ws`` need it)."""
     nq = nl + 2
     return 2 * nl + 4 * nq + (nl - 1)
 
@@ -409,7 +409,7 @@ def _integrate(y, h, nsteps, stride, V1, Vm, V4, kp, Y, QD, scratch):
     just before t_{n+1}, so that square-wave edges on the grid are integrated exactly.
     ``y`` holds the initial state and is advanced in place; ``kp``: the :func:`kernel_args`
     of the model. The states and q̇ every ``stride`` steps go into ``Y`` and ``QD``
-    (``nsteps // stride + 1`` rows each); returns them and the number of rows written.
+    (``nsteps // stride + 1`` rows each); returns the number of rows written.
     ``scratch`` = (K (4, y.size), tmp (y.size), qd (nq), ws (:func:`_ws_size`), ws2 (2, nq,
     nq)). The caller allocates every array, so numba compiles no allocation."""
     ny = y.size
@@ -439,7 +439,7 @@ def _integrate(y, h, nsteps, stride, V1, Vm, V4, kp, Y, QD, scratch):
                     if n > 0:  # every recorded state after the initial one must be finite
                         for k in range(ny):
                             if not math.isfinite(y[k]):
-                                return Y, QD, o
+                                return o
                     _copy(Y[o], y)
                     _copy(QD[o], qd)
                     o += 1
@@ -449,7 +449,7 @@ def _integrate(y, h, nsteps, stride, V1, Vm, V4, kp, Y, QD, scratch):
             break
         for i in range(ny):
             y[i] = y[i] + sixth * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
-    return Y, QD, o
+    return o
 
 
 @_njit
@@ -775,7 +775,7 @@ def integrate(model: SwimmerModel, y0, h, nsteps, stride, V1, Vm, V4):
     QD = np.empty((nout, nq))
     ws = np.empty(_ws_size(model.params.n_links))
     scratch = (np.empty((4, ny)), np.empty(ny), np.empty(nq), ws, np.empty((2, nq, nq)))
-    Y, QD, nvalid = _integrate(y, h, nsteps, stride, V1, Vm, V4, model.kernel, Y, QD, scratch)
+    nvalid = _integrate(y, h, nsteps, stride, V1, Vm, V4, model.kernel, Y, QD, scratch)
     Y[nvalid:] = np.nan
     QD[nvalid:] = np.nan
     return Y, QD, nvalid

@@ -565,19 +565,13 @@ def run_batch(
     ([0, 0], [1, 1], True)
     """
     cp = model.coupling
-    s0 = np.ascontiguousarray(s0, dtype=float)
-    n = s0.shape[0]
+    s = np.array(s0, dtype=float)  # a C-ordered copy: the kernel advances each row in place
+    n = s.shape[0]
     if amps is None:
         amps = np.zeros((n, 0))
-    out = (
-        np.empty(n, np.int64),
-        np.empty(n),
-        np.empty_like(s0),
-        np.empty(n),
-        np.empty(n, np.int64),
-    )
+    status, t_end, sigma, k = np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64)
     dyn.walk_batch(
-        s0,
+        s,
         np.ascontiguousarray(np.broadcast_to(t0, (n,)), dtype=float),
         float(sigma0),
         int(n_steps),
@@ -592,10 +586,13 @@ def run_batch(
         model.kind,
         model.dp,
         np.ascontiguousarray(amps, dtype=float),
-        *out,
+        status,
+        t_end,
+        sigma,
+        k,
         *_kernel_buffers(n_steps, 1),
     )
-    return out
+    return status, t_end, s, sigma, k
 
 
 def result_from_kernel(model: Model, out) -> WalkResult:

@@ -376,14 +376,10 @@ def _rk4(s, k1, v, h, mech, A, Bv, By, Cf, Ce, k2, k3, k4, tmp, out):
         out[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@_kernel
-def _clock_level(t, dp):
-    """Physical square-wave voltage just after time t, and the next switching time."""
-    return _clock_level_amp(t, dp, dp[DP_AMP])
-
-
 @_inlined
 def _clock_level_amp(t, dp, amp):
+    """Physical square-wave voltage of amplitude ``amp`` [V] just after time t [s], and the
+    next switching time [s]."""
     T = dp[DP_PERIOD]
     duty = dp[DP_DUTY]
     bias = dp[DP_BIAS]
@@ -632,24 +628,21 @@ def walk_kernel(
 
 @_kernel
 def walk_batch(
-    S0, T0, sigma0, n_steps, max_time, h, mech, A, Bv, By, Cf, Ce, kind, dp, amps,
-    status, t_out, s_out, sig_out, k_out, table, rec,
+    S, T0, sigma0, n_steps, max_time, h, mech, A, Bv, By, Cf, Ce, kind, dp, amps,
+    status, t_out, sig_out, k_out, table, rec,
 ):  # fmt: skip
-    """:func:`walk_kernel` (not recording) from each row of ``S0`` in one compiled call.
+    """:func:`walk_kernel` (not recording) from each row of ``S`` in one compiled call.
 
-    ``T0``, ``max_time``: start times and time bounds per row [s]; ``amps`` (rows, ≥ 0):
-    the per-step amplitudes of each row. The results go into the caller's arrays, one entry
-    (row) per start: ``status`` (int64), ``t_out``, ``s_out`` (the shape of ``S0``),
-    ``sig_out`` and ``k_out`` (int64, steps done); ``table`` and ``rec`` are the buffers of
-    :func:`walk_kernel`, reused from row to row.
+    ``S`` holds one start state per row, each advanced in place to its end state; ``T0``,
+    ``max_time``: start times and time bounds per row [s]; ``amps`` (rows, ≥ 0): the
+    per-step amplitudes of each row. The other results go into the caller's arrays, one
+    entry per start: ``status`` (int64), ``t_out``, ``sig_out`` and ``k_out`` (int64, steps
+    done); ``table`` and ``rec`` are the buffers of :func:`walk_kernel`, reused from row to
+    row.
     """
-    ns = S0.shape[1]
-    for i in range(S0.shape[0]):
-        s = s_out[i]
-        for j in range(ns):
-            s[j] = S0[i, j]
+    for i in range(S.shape[0]):
         st, t, _s, sg, k, _tab, _rec, _nr, _cr = walk_kernel(
-            s,
+            S[i],
             T0[i],
             sigma0,
             n_steps,
